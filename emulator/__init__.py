@@ -1,0 +1,1 @@
+"""Many lightweight emulated MAVLink autopilots in one process."""

@@ -1,0 +1,1 @@
+"""Ground station: scenario -> plan -> MAVLink missions -> command and monitor the swarm."""

@@ -1,0 +1,1 @@
+"""One module per `swarm` subcommand: each registers its parser and runs library code."""

@@ -1,0 +1,1 @@
+"""Centralized allocation and scheduling (pure numpy/scipy)."""

@@ -1,0 +1,384 @@
+"""Load, validate and write scenario files (`missions/*.toml`) as typed, immutable objects.
+
+Every validation error names the file, the table and key, and what is wrong, so an operator can
+fix the file without reading a traceback. The format is the contract of `design.md` section 3:
+metres in a local east-north-up frame around `mission.origin`, seconds, metres per second.
+"""
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterable
+
+Vec3 = tuple[float, float, float]
+
+END_MODES = ("loiter", "land", "return")
+DISTURBANCE_KINDS = ("hold", "slow", "link_loss", "failure")
+
+
+class ScenarioError(ValueError):
+    """A scenario file that cannot be used; the message is meant for the operator."""
+
+    def __init__(self, source: str, where: str, problem: str):
+        self.source, self.where, self.problem = source, where, problem
+        super().__init__(f"{source}: {where}: {problem}")
+
+
+@dataclass(frozen=True)
+class Origin:
+    lat: float
+    lon: float
+    alt: float
+
+
+@dataclass(frozen=True)
+class UavType:
+    name: str
+    cruise_speed: float
+    max_accel: float
+    detect: float
+    handle: float
+    assess: float
+
+    @property
+    def work_time(self) -> float:
+        """Detect + handle + assess: the time spent at a target (the paper's sum T_k)."""
+        return self.detect + self.handle + self.assess
+
+
+@dataclass(frozen=True)
+class Uav:
+    id: int
+    type: str
+    start: Vec3
+
+
+@dataclass(frozen=True)
+class Target:
+    id: int
+    position: Vec3
+    deadline: float
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """An axis-aligned box; the flight model treats it as solid."""
+
+    min: Vec3
+    max: Vec3
+
+    def contains(self, p: Iterable[float], margin: float = 0.0) -> bool:
+        return all(lo - margin <= x <= hi + margin for x, lo, hi in zip(p, self.min, self.max))
+
+
+@dataclass(frozen=True)
+class Disturbance:
+    """Something the emulator does to one UAV at a given mission time.
+
+    hold: the vehicle stays where it is for `duration` s (e.g. stuck avoiding something);
+    slow: its speed is multiplied by `factor` for `duration` s;
+    link_loss: its MAVLink link is silent for `duration` s;
+    failure: the vehicle stops answering for good.
+    """
+
+    uav: int
+    at: float
+    kind: str
+    duration: float | None = None
+    factor: float | None = None
+
+
+@dataclass(frozen=True)
+class Mission:
+    name: str
+    origin: Origin
+    end: str = "loiter"            # what each UAV does after its last target: loiter | land | return
+    handover_time: float = 2.0     # fixed communication time of a collaboration handover (paper, Fig. 4)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    mission: Mission
+    uav_types: tuple[UavType, ...]
+    uavs: tuple[Uav, ...]
+    targets: tuple[Target, ...]
+    obstacles: tuple[Obstacle, ...] = ()
+    disturbances: tuple[Disturbance, ...] = ()
+    source: str = field(default="<memory>", compare=False)
+
+    def type_of(self, uav: Uav | int) -> UavType:
+        uid = uav if isinstance(uav, int) else uav.id
+        name = self.uav(uid).type
+        return next(t for t in self.uav_types if t.name == name)
+
+    def uav(self, uid: int) -> Uav:
+        for u in self.uavs:
+            if u.id == uid:
+                return u
+        raise KeyError(f"no UAV with id {uid}")
+
+    def target(self, tid: int) -> Target:
+        for t in self.targets:
+            if t.id == tid:
+                return t
+        raise KeyError(f"no target with id {tid}")
+
+
+# ---------------------------------------------------------------------------------------------
+# Loading
+
+# table -> {key: (kind, required)}; kinds: "str", "int", "num", "vec3", "origin"
+_SCHEMA: dict[str, dict[str, tuple[str, bool]]] = {
+    "mission": {"name": ("str", True), "origin": ("origin", True), "end": ("str", False),
+                "handover_time": ("num", False)},
+    "uav_type": {"name": ("str", True), "cruise_speed": ("num", True), "max_accel": ("num", True),
+                 "detect": ("num", True), "handle": ("num", True), "assess": ("num", True)},
+    "uav": {"id": ("int", True), "type": ("str", True), "start": ("vec3", True)},
+    "target": {"id": ("int", True), "position": ("vec3", True), "deadline": ("num", True)},
+    "obstacle": {"min": ("vec3", True), "max": ("vec3", True)},
+    "disturbance": {"uav": ("int", True), "at": ("num", True), "kind": ("str", True),
+                    "duration": ("num", False), "factor": ("num", False)},
+}
+_ARRAYS = ("uav_type", "uav", "target", "obstacle", "disturbance")
+
+
+def load(path: str | Path) -> Scenario:
+    """Read and validate a scenario file; raises ScenarioError naming file, table, key."""
+    path = Path(path)
+    src = str(path)
+    try:
+        raw = path.read_bytes()
+    except OSError as e:
+        raise ScenarioError(src, "file", f"cannot read: {e.strerror or e}") from None
+    try:
+        doc = tomllib.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError:
+        raise ScenarioError(src, "file", "not UTF-8 text") from None
+    except tomllib.TOMLDecodeError as e:
+        raise ScenarioError(src, "file", f"not valid TOML: {e}") from None
+    return from_dict(doc, src)
+
+
+def loads(text: str, source: str = "<string>") -> Scenario:
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ScenarioError(source, "file", f"not valid TOML: {e}") from None
+    return from_dict(doc, source)
+
+
+def _check_value(src: str, where: str, key: str, kind: str, v: Any) -> Any:
+    def bad(msg: str) -> ScenarioError:
+        return ScenarioError(src, f"{where} key '{key}'", msg)
+
+    if kind == "str":
+        if not isinstance(v, str) or not v:
+            raise bad(f"expected a non-empty string, got {v!r}")
+        return v
+    if kind == "int":
+        if isinstance(v, bool) or not isinstance(v, int):
+            raise bad(f"expected an integer, got {v!r}")
+        return v
+    if kind == "num":
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise bad(f"expected a finite number, got {v!r}")
+        return float(v)
+    if kind == "vec3":
+        if (not isinstance(v, list) or len(v) != 3
+                or any(isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x) for x in v)):
+            raise bad(f"expected [x, y, z] (three finite numbers, metres east/north/up), got {v!r}")
+        return (float(v[0]), float(v[1]), float(v[2]))
+    if kind == "origin":
+        if not isinstance(v, dict):
+            raise bad(f"expected {{ lat = ..., lon = ..., alt = ... }}, got {v!r}")
+        extra = set(v) - {"lat", "lon", "alt"}
+        if extra:
+            raise bad(f"unknown key(s) {sorted(extra)} (expected lat, lon, alt)")
+        vals = {}
+        for k in ("lat", "lon", "alt"):
+            if k not in v:
+                raise bad(f"missing '{k}'")
+            vals[k] = _check_value(src, where, f"{key}.{k}", "num", v[k])
+        if not -90 <= vals["lat"] <= 90 or not -180 <= vals["lon"] <= 180:
+            raise bad(f"lat/lon out of range: {vals['lat']}, {vals['lon']}")
+        return Origin(**vals)
+    raise AssertionError(kind)
+
+
+def _table(src: str, table: str, index: int | None, entry: Any) -> dict[str, Any]:
+    where = f"[{table}]" if index is None else f"[[{table}]] #{index + 1}"
+    if not isinstance(entry, dict):
+        raise ScenarioError(src, where, f"expected a table, got {type(entry).__name__}")
+    schema = _SCHEMA[table]
+    for k in entry:
+        if k not in schema:
+            raise ScenarioError(src, f"{where} key '{k}'",
+                                f"unknown key (allowed: {', '.join(schema)})")
+    out = {}
+    for k, (kind, required) in schema.items():
+        if k not in entry:
+            if required:
+                raise ScenarioError(src, f"{where} key '{k}'", "missing required key")
+            continue
+        out[k] = _check_value(src, where, k, kind, entry[k])
+    return out
+
+
+def from_dict(doc: dict[str, Any], source: str = "<memory>") -> Scenario:
+    src = source
+    for k in doc:
+        if k not in _SCHEMA:
+            raise ScenarioError(src, f"[{k}]", f"unknown table (allowed: {', '.join(_SCHEMA)})")
+    if "mission" not in doc:
+        raise ScenarioError(src, "[mission]", "missing required table")
+    for name in _ARRAYS:
+        if name in doc and not isinstance(doc[name], list):
+            raise ScenarioError(src, f"[[{name}]]", "must be an array of tables ([[...]]), not a single table")
+
+    m = _table(src, "mission", None, doc["mission"])
+    end = m.get("end", "loiter")
+    if end not in END_MODES:
+        raise ScenarioError(src, "[mission] key 'end'", f"must be one of {', '.join(END_MODES)}, got {end!r}")
+    if m.get("handover_time", 2.0) < 0:
+        raise ScenarioError(src, "[mission] key 'handover_time'", "must be >= 0")
+    mission = Mission(name=m["name"], origin=m["origin"], end=end, handover_time=m.get("handover_time", 2.0))
+
+    types: list[UavType] = []
+    for i, e in enumerate(doc.get("uav_type", [])):
+        t = _table(src, "uav_type", i, e)
+        for k in ("cruise_speed", "max_accel", "detect", "handle", "assess"):
+            if t[k] <= 0:
+                raise ScenarioError(src, f"[[uav_type]] #{i + 1} key '{k}'", f"must be positive, got {t[k]}")
+        if any(x.name == t["name"] for x in types):
+            raise ScenarioError(src, f"[[uav_type]] #{i + 1} key 'name'", f"duplicate type name {t['name']!r}")
+        types.append(UavType(**t))
+    if not types:
+        raise ScenarioError(src, "[[uav_type]]", "at least one UAV type is required")
+
+    obstacles: list[Obstacle] = []
+    for i, e in enumerate(doc.get("obstacle", [])):
+        o = _table(src, "obstacle", i, e)
+        if any(lo >= hi for lo, hi in zip(o["min"], o["max"])):
+            raise ScenarioError(src, f"[[obstacle]] #{i + 1} key 'max'",
+                                f"every coordinate of max must exceed min: min={list(o['min'])} max={list(o['max'])}")
+        obstacles.append(Obstacle(**o))
+
+    def inside(p: Vec3) -> int | None:
+        for j, ob in enumerate(obstacles):
+            if ob.contains(p):
+                return j
+        return None
+
+    type_names = [t.name for t in types]
+    uavs: list[Uav] = []
+    for i, e in enumerate(doc.get("uav", [])):
+        u = _table(src, "uav", i, e)
+        w = f"[[uav]] #{i + 1}"
+        if not 1 <= u["id"] <= 255:
+            raise ScenarioError(src, f"{w} key 'id'", f"is the MAVLink system id: must be 1..255, got {u['id']}")
+        if any(x.id == u["id"] for x in uavs):
+            raise ScenarioError(src, f"{w} key 'id'", f"duplicate UAV id {u['id']}")
+        if u["type"] not in type_names:
+            raise ScenarioError(src, f"{w} key 'type'",
+                                f"unknown UAV type {u['type']!r} (known: {', '.join(type_names)})")
+        j = inside(u["start"])
+        if j is not None:
+            raise ScenarioError(src, f"{w} key 'start'", f"start {list(u['start'])} is inside obstacle #{j + 1}")
+        uavs.append(Uav(**u))
+    if not uavs:
+        raise ScenarioError(src, "[[uav]]", "at least one UAV is required")
+
+    targets: list[Target] = []
+    for i, e in enumerate(doc.get("target", [])):
+        t = _table(src, "target", i, e)
+        w = f"[[target]] #{i + 1}"
+        if t["id"] < 1:
+            raise ScenarioError(src, f"{w} key 'id'", f"must be a positive integer, got {t['id']}")
+        if any(x.id == t["id"] for x in targets):
+            raise ScenarioError(src, f"{w} key 'id'", f"duplicate target id {t['id']}")
+        if t["deadline"] <= 0:
+            raise ScenarioError(src, f"{w} key 'deadline'", f"must be positive, got {t['deadline']}")
+        j = inside(t["position"])
+        if j is not None:
+            raise ScenarioError(src, f"{w} key 'position'",
+                                f"target {t['id']} at {list(t['position'])} is inside obstacle #{j + 1}")
+        targets.append(Target(**t))
+
+    uav_ids = {u.id for u in uavs}
+    disturbances: list[Disturbance] = []
+    for i, e in enumerate(doc.get("disturbance", [])):
+        d = _table(src, "disturbance", i, e)
+        w = f"[[disturbance]] #{i + 1}"
+        if d["uav"] not in uav_ids:
+            raise ScenarioError(src, f"{w} key 'uav'", f"no UAV with id {d['uav']}")
+        if d["kind"] not in DISTURBANCE_KINDS:
+            raise ScenarioError(src, f"{w} key 'kind'",
+                                f"must be one of {', '.join(DISTURBANCE_KINDS)}, got {d['kind']!r}")
+        if d["at"] < 0:
+            raise ScenarioError(src, f"{w} key 'at'", f"must be >= 0, got {d['at']}")
+        needs_duration = d["kind"] in ("hold", "slow", "link_loss")
+        if needs_duration and "duration" not in d:
+            raise ScenarioError(src, f"{w} key 'duration'", f"required for kind {d['kind']!r}")
+        if "duration" in d and d["duration"] <= 0:
+            raise ScenarioError(src, f"{w} key 'duration'", f"must be positive, got {d['duration']}")
+        if d["kind"] == "slow":
+            if "factor" not in d:
+                raise ScenarioError(src, f"{w} key 'factor'", "required for kind 'slow'")
+            if not 0 < d["factor"] < 1:
+                raise ScenarioError(src, f"{w} key 'factor'", f"must be between 0 and 1, got {d['factor']}")
+        elif "factor" in d:
+            raise ScenarioError(src, f"{w} key 'factor'", f"only meaningful for kind 'slow', not {d['kind']!r}")
+        disturbances.append(Disturbance(**d))
+
+    return Scenario(mission=mission, uav_types=tuple(types), uavs=tuple(uavs), targets=tuple(targets),
+                    obstacles=tuple(obstacles), disturbances=tuple(disturbances), source=src)
+
+
+# ---------------------------------------------------------------------------------------------
+# Writing (round trip: load(dumps(s)) == s)
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        return repr(v)
+    if isinstance(v, (tuple, list)):
+        return "[" + ", ".join(_fmt(x) for x in v) + "]"
+    raise TypeError(v)
+
+
+def dumps(s: Scenario) -> str:
+    """The scenario as TOML text in the documented format."""
+    o = s.mission.origin
+    lines = ["[mission]", f"name = {_fmt(s.mission.name)}",
+             f"origin = {{ lat = {o.lat!r}, lon = {o.lon!r}, alt = {o.alt!r} }}",
+             f"end = {_fmt(s.mission.end)}", f"handover_time = {s.mission.handover_time!r}"]
+
+    def block(table: str, obj: Any, keys: Iterable[str]) -> None:
+        lines.extend(["", f"[[{table}]]"])
+        for k in keys:
+            v = getattr(obj, k)
+            if v is not None:
+                lines.append(f"{k} = {_fmt(v)}")
+
+    for t in s.uav_types:
+        block("uav_type", t, ("name", "cruise_speed", "max_accel", "detect", "handle", "assess"))
+    for u in s.uavs:
+        block("uav", u, ("id", "type", "start"))
+    for t in s.targets:
+        block("target", t, ("id", "position", "deadline"))
+    for ob in s.obstacles:
+        block("obstacle", ob, ("min", "max"))
+    for d in s.disturbances:
+        block("disturbance", d, ("uav", "at", "kind", "duration", "factor"))
+    return "\n".join(lines) + "\n"
+
+
+def dump(s: Scenario, path: str | Path) -> None:
+    Path(path).write_text(dumps(s), encoding="utf-8")

@@ -1,0 +1,1 @@
+"""Shared wire package: MAVLink protocol cores, the Zenoh bus, MCAP recording."""

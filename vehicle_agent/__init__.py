@@ -1,0 +1,1 @@
+"""Per-UAV agent: MAVLink to its autopilot, Zenoh to its peers, the collaboration FSM."""
