@@ -1,0 +1,380 @@
+"""MissionServer: the vehicle side of the MAVLink mission microservice, sans-IO.
+
+Why sans-IO: the emulator, the conformance vehicle shell and the unit tests all drive the same object;
+it never touches a socket or a clock, so every transfer can be replayed message by message with fake time.
+
+API (what a vehicle calls)::
+
+    srv = MissionServer(sysid, compid=1, capacity=500)     # capacity: int, or {mission_type: int}
+    out = srv.handle(msg, now)      # msg: a parsed pymavlink message -> list of messages to send
+    out = srv.poll(now)             # call often (>= 10 Hz): re-requests and give-ups on timeouts
+    srv.items(MAV_MISSION_TYPE_MISSION) -> tuple[MissionItem, ...]   # the committed mission
+    srv.current                     # current mission seq (MISSION type only)
+    srv.pop_events() -> list[MissionReplaced | MissionCleared | CurrentChanged]   # what the GCS did
+    srv.set_current(seq)            # the vehicle advanced itself (no event)
+    srv.load(mission_type, items)   # preload a mission (no event)
+    srv.mission_current_msg(mission_state=None), srv.item_reached_msg(seq)      # builders
+    srv.set_current_command(request, now)   # a CommandServer handler for MAV_CMD_DO_SET_MISSION_CURRENT
+
+Replies are addressed to msg.get_srcSystem()/get_srcComponent(); messages addressed to another system
+or component (non-zero target that is not ours) are ignored and return [].  Messages that are not part
+of the mission protocol return [].
+
+Behaviour (MAVLink mission protocol guide): one upload at a time.  MISSION_COUNT starts an upload; the
+server requests items with MISSION_REQUEST_INT (or the deprecated MISSION_REQUEST, mirrored once the
+peer answers with float MISSION_ITEMs); an item out of sequence or a duplicate is dropped and the
+expected one re-requested; after `item_timeout` without the expected item the request is repeated,
+`retries` times, then the transfer is abandoned with MISSION_ACK OPERATION_CANCELLED.  The new mission
+replaces the old one only when the last item has arrived and validated: any error ACK (NO_SPACE,
+INVALID_SEQUENCE, UNSUPPORTED_FRAME, UNSUPPORTED, INVALID_PARAMx, DENIED, OPERATION_CANCELLED) leaves the
+old mission untouched.  If the last item arrives again after the ACK ACCEPTED (the ACK was lost), the
+ACK is sent again.  A second GCS that sends COUNT, items or CLEAR_ALL during someone else's upload gets
+MISSION_ACK DENIED and does not disturb it.  Downloads (REQUEST_LIST, REQUEST_INT, REQUEST) are
+stateless reads of the committed mission, always allowed (unless the policy denies them).
+
+`policy(operation, mission_type) -> MAV_MISSION_RESULT | None` lets the vehicle refuse an operation
+("upload", "clear", "set_current", "download"), e.g. MAV_MISSION_DENIED while armed.
+`validate(item) -> MAV_MISSION_RESULT | None` adds vehicle-specific item checks to the built-in ones
+(frame supported, coordinates finite and in range).  The server stores what was uploaded: seq-0 home
+conventions (ArduPilot) are the vehicle personality's business.
+"""
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass
+from typing import Callable, Iterable
+
+from .items import GLOBAL_FRAMES, MissionItem, mavlink
+
+TYPES = (mavlink.MAV_MISSION_TYPE_MISSION, mavlink.MAV_MISSION_TYPE_FENCE, mavlink.MAV_MISSION_TYPE_RALLY)
+DEFAULT_FRAMES = frozenset(GLOBAL_FRAMES | {mavlink.MAV_FRAME_MISSION, mavlink.MAV_FRAME_LOCAL_NED})
+MAV_RESULT_CANCELLED = 6  # newer MAVLink; not in pymavlink 2.4.50's enum
+
+
+@dataclass(frozen=True)
+class MissionReplaced:
+    mission_type: int
+    items: tuple[MissionItem, ...]
+    source: tuple[int, int]
+
+
+@dataclass(frozen=True)
+class MissionCleared:
+    mission_type: int
+    source: tuple[int, int]
+
+
+@dataclass(frozen=True)
+class CurrentChanged:
+    seq: int
+    source: tuple[int, int]
+
+
+class State(enum.Enum):
+    IDLE = "idle"
+    RECEIVING = "receiving"
+
+
+# Message type -> protocol event name.
+EVENTS = {
+    "MISSION_COUNT": "count", "MISSION_ITEM_INT": "item", "MISSION_ITEM": "item",
+    "MISSION_REQUEST_LIST": "request_list", "MISSION_REQUEST_INT": "request", "MISSION_REQUEST": "request",
+    "MISSION_CLEAR_ALL": "clear", "MISSION_SET_CURRENT": "set_current", "MISSION_ACK": "ack",
+}
+
+# Every transition in one place: (state, event) -> handler method.  Handlers return the messages to
+# send and set self._state themselves; a pair missing from the table is a protocol violation by the peer
+# (counted in `violations`, answered with nothing).
+TRANSITIONS: dict[tuple[State, str], str] = {
+    (State.IDLE, "count"): "_start_upload",
+    (State.IDLE, "item"): "_item_when_idle",          # only a repeated last item: re-ACK
+    (State.IDLE, "request_list"): "_send_count",
+    (State.IDLE, "request"): "_send_item",
+    (State.IDLE, "clear"): "_clear",
+    (State.IDLE, "set_current"): "_set_current_msg",
+    (State.IDLE, "ack"): "_ignore",                   # end of a download (MAVProxy never sends it)
+    (State.RECEIVING, "count"): "_restart_upload",    # partner: restart from 0; anyone else: DENIED
+    (State.RECEIVING, "item"): "_receive_item",
+    (State.RECEIVING, "request_list"): "_send_count",
+    (State.RECEIVING, "request"): "_send_item",
+    (State.RECEIVING, "clear"): "_clear",             # partner: abandons its upload; anyone else: DENIED
+    (State.RECEIVING, "set_current"): "_set_current_msg",
+    (State.RECEIVING, "ack"): "_partner_ack",         # partner cancels (OPERATION_CANCELLED) or errors
+    (State.RECEIVING, "timeout"): "_timeout",
+}
+
+
+@dataclass
+class _Upload:
+    partner: tuple[int, int]
+    mission_type: int
+    count: int
+    items: list
+    deadline: float
+    retries_left: int
+    use_float: bool = False
+
+
+class MissionServer:
+    def __init__(self, sysid: int, compid: int = 1, capacity: int | dict[int, int] = 500, *,
+                 mission_types: Iterable[int] = TYPES, item_timeout: float = 0.25, retries: int = 5,
+                 frames: Iterable[int] = DEFAULT_FRAMES,
+                 policy: Callable[[str, int], int | None] | None = None,
+                 validate: Callable[[MissionItem], int | None] | None = None):
+        self.sysid, self.compid = sysid, compid
+        self.types = tuple(mission_types)
+        self.capacity = {t: (capacity.get(t, 0) if isinstance(capacity, dict) else capacity) for t in self.types}
+        self.item_timeout, self.retries = item_timeout, retries
+        self.frames = frozenset(frames)
+        self.policy, self.validate = policy, validate
+        self._stored: dict[int, tuple[MissionItem, ...]] = {t: () for t in self.types}
+        self._state = State.IDLE
+        self._up: _Upload | None = None
+        self._last_accepted: tuple[tuple[int, int], int, int] | None = None  # (partner, type, count)
+        self._events: list = []
+        self.current = 0
+        self.violations = 0
+        self._mav = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid)
+
+    # ---- read access ------------------------------------------------------------------------------
+    @property
+    def state(self) -> State:
+        return self._state
+
+    def items(self, mission_type: int = mavlink.MAV_MISSION_TYPE_MISSION) -> tuple[MissionItem, ...]:
+        return self._stored.get(mission_type, ())
+
+    def pop_events(self) -> list:
+        ev, self._events = self._events, []
+        return ev
+
+    # ---- vehicle-side control ---------------------------------------------------------------------
+    def load(self, mission_type: int, items: Iterable[MissionItem]) -> None:
+        self._stored[mission_type] = tuple(i.with_seq(k) for k, i in enumerate(items))
+        if mission_type == mavlink.MAV_MISSION_TYPE_MISSION:
+            self.current = 0
+
+    def set_current(self, seq: int) -> None:
+        self.current = seq
+
+    def mission_current_msg(self, mission_state: int | None = None):
+        total = len(self._stored.get(mavlink.MAV_MISSION_TYPE_MISSION, ()))
+        if mission_state is None:
+            mission_state = mavlink.MISSION_STATE_NOT_STARTED if total else mavlink.MISSION_STATE_NO_MISSION
+        return mavlink.MAVLink_mission_current_message(self.current, total, mission_state, 0)
+
+    @staticmethod
+    def item_reached_msg(seq: int):
+        return mavlink.MAVLink_mission_item_reached_message(seq)
+
+    def set_current_command(self, request, now: float):
+        """CommandServer handler for MAV_CMD_DO_SET_MISSION_CURRENT (param1 = seq)."""
+        from .command_server import CommandReply
+        seq = request.params[0]
+        if not math.isfinite(seq) or seq < 0:
+            return CommandReply(mavlink.MAV_RESULT_DENIED)
+        if self._deny("set_current", mavlink.MAV_MISSION_TYPE_MISSION) is not None:
+            return CommandReply(mavlink.MAV_RESULT_DENIED)
+        if int(seq) >= len(self._stored.get(mavlink.MAV_MISSION_TYPE_MISSION, ())):
+            return CommandReply(mavlink.MAV_RESULT_DENIED)
+        self._change_current(int(seq), request.source)
+        return CommandReply(mavlink.MAV_RESULT_ACCEPTED, messages=(self.mission_current_msg(),))
+
+    # ---- the sans-IO entry points -----------------------------------------------------------------
+    def handle(self, msg, now: float) -> list:
+        event = EVENTS.get(msg.get_type())
+        if event is None or not self._for_us(msg):
+            return []
+        return self._dispatch(event, msg, now)
+
+    def poll(self, now: float) -> list:
+        if self._state is State.RECEIVING and now >= self._up.deadline:
+            return self._dispatch("timeout", None, now)
+        return []
+
+    def _dispatch(self, event: str, msg, now: float) -> list:
+        name = TRANSITIONS.get((self._state, event))
+        if name is None:
+            self.violations += 1
+            return []
+        return getattr(self, name)(msg, now)
+
+    # ---- helpers ----------------------------------------------------------------------------------
+    def _for_us(self, msg) -> bool:
+        ts, tc = getattr(msg, "target_system", 0), getattr(msg, "target_component", 0)
+        return ts in (0, self.sysid) and tc in (0, self.compid)
+
+    @staticmethod
+    def _src(msg) -> tuple[int, int]:
+        return msg.get_srcSystem(), msg.get_srcComponent()
+
+    @staticmethod
+    def _mtype(msg) -> int:
+        return getattr(msg, "mission_type", mavlink.MAV_MISSION_TYPE_MISSION)
+
+    def _ack(self, to: tuple[int, int], result: int, mission_type: int):
+        return mavlink.MAVLink_mission_ack_message(to[0], to[1], result, mission_type)
+
+    def _deny(self, op: str, mission_type: int) -> int | None:
+        return self.policy(op, mission_type) if self.policy else None
+
+    def _request(self, now: float) -> list:
+        up = self._up
+        up.deadline = now + self.item_timeout
+        cls = mavlink.MAVLink_mission_request_message if up.use_float else mavlink.MAVLink_mission_request_int_message
+        return [cls(up.partner[0], up.partner[1], len(up.items), up.mission_type)]
+
+    def _abort(self) -> None:
+        self._up, self._state = None, State.IDLE
+
+    def _change_current(self, seq: int, source) -> None:
+        if seq != self.current:
+            self.current = seq
+        self._events.append(CurrentChanged(seq, source))
+
+    def _check(self, msg) -> int | None:
+        """Built-in item checks on the raw message (float items may carry NaN), then the vehicle's."""
+        if msg.frame not in self.frames:
+            return mavlink.MAV_MISSION_UNSUPPORTED_FRAME
+        for k, p in enumerate((msg.param1, msg.param2, msg.param3, msg.param4)):
+            if math.isinf(p):  # NaN means "default" in params 1-4 (e.g. yaw); infinity never does
+                return mavlink.MAV_MISSION_INVALID_PARAM1 + k
+        if not math.isfinite(msg.x) or (msg.frame in GLOBAL_FRAMES and abs(_deg(msg, msg.x)) > 90):
+            return mavlink.MAV_MISSION_INVALID_PARAM5_X
+        if not math.isfinite(msg.y) or (msg.frame in GLOBAL_FRAMES and abs(_deg(msg, msg.y)) > 180):
+            return mavlink.MAV_MISSION_INVALID_PARAM6_Y
+        if not math.isfinite(msg.z):
+            return mavlink.MAV_MISSION_INVALID_PARAM7
+        return self.validate(MissionItem.from_msg(msg)) if self.validate else None
+
+    # ---- transition handlers ----------------------------------------------------------------------
+    def _ignore(self, msg, now):
+        return []
+
+    def _start_upload(self, msg, now):
+        src, t, n = self._src(msg), self._mtype(msg), msg.count
+        if t not in self.types:
+            return [self._ack(src, mavlink.MAV_MISSION_UNSUPPORTED, t)]
+        code = self._deny("upload", t)
+        if code is not None:
+            return [self._ack(src, code, t)]
+        if n > self.capacity[t]:
+            return [self._ack(src, mavlink.MAV_MISSION_NO_SPACE, t)]
+        self._last_accepted = None
+        if n == 0:
+            return self._commit(src, t, [])
+        self._up = _Upload(src, t, n, [], now, self.retries)
+        self._state = State.RECEIVING
+        return self._request(now)
+
+    def _restart_upload(self, msg, now):
+        if self._src(msg) != self._up.partner:
+            return [self._ack(self._src(msg), mavlink.MAV_MISSION_DENIED, self._mtype(msg))]
+        self._abort()
+        return self._start_upload(msg, now)
+
+    def _receive_item(self, msg, now):
+        up, src = self._up, self._src(msg)
+        if src != up.partner:
+            return [self._ack(src, mavlink.MAV_MISSION_DENIED, self._mtype(msg))]
+        if self._mtype(msg) != up.mission_type:
+            self.violations += 1
+            return self._request(now)
+        if msg.seq >= up.count:
+            self._abort()
+            return [self._ack(src, mavlink.MAV_MISSION_INVALID_SEQUENCE, up.mission_type)]
+        if msg.seq != len(up.items):  # duplicate or out of sequence: drop, ask again for the expected one
+            return self._request(now)
+        code = self._check(msg)
+        if code is not None:
+            self._abort()
+            return [self._ack(src, code, up.mission_type)]
+        up.use_float = msg.get_type() == "MISSION_ITEM"
+        up.items.append(MissionItem.from_msg(msg))
+        up.retries_left = self.retries
+        if len(up.items) < up.count:
+            return self._request(now)
+        self._abort()
+        return self._commit(src, up.mission_type, up.items)
+
+    def _commit(self, src, t, items):
+        self._stored[t] = tuple(items)
+        self._last_accepted = (src, t, len(items))
+        if t == mavlink.MAV_MISSION_TYPE_MISSION:
+            flagged = [i.seq for i in items if i.current]
+            self.current = flagged[0] if flagged else 0
+        self._events.append(MissionReplaced(t, tuple(items), src) if items else MissionCleared(t, src))
+        return [self._ack(src, mavlink.MAV_MISSION_ACCEPTED, t)]
+
+    def _item_when_idle(self, msg, now):
+        la, src = self._last_accepted, self._src(msg)
+        if la and la[0] == src and la[1] == self._mtype(msg) and msg.seq == la[2] - 1:
+            return [self._ack(src, mavlink.MAV_MISSION_ACCEPTED, la[1])]
+        self.violations += 1
+        return []
+
+    def _partner_ack(self, msg, now):
+        if self._src(msg) == self._up.partner and msg.type != mavlink.MAV_MISSION_ACCEPTED:
+            self._abort()  # the GCS cancelled or failed: keep the old mission
+        return []
+
+    def _timeout(self, msg, now):
+        up = self._up
+        if up.retries_left > 0:
+            up.retries_left -= 1
+            return self._request(now)
+        self._abort()
+        return [self._ack(up.partner, mavlink.MAV_MISSION_OPERATION_CANCELLED, up.mission_type)]
+
+    def _send_count(self, msg, now):
+        src, t = self._src(msg), self._mtype(msg)
+        if t not in self.types:
+            return [self._ack(src, mavlink.MAV_MISSION_UNSUPPORTED, t)]
+        code = self._deny("download", t)
+        if code is not None:
+            return [self._ack(src, code, t)]
+        return [mavlink.MAVLink_mission_count_message(src[0], src[1], len(self._stored[t]), t)]
+
+    def _send_item(self, msg, now):
+        src, t = self._src(msg), self._mtype(msg)
+        if t not in self.types:
+            return [self._ack(src, mavlink.MAV_MISSION_UNSUPPORTED, t)]
+        stored = self._stored[t]
+        if msg.seq >= len(stored):
+            return [self._ack(src, mavlink.MAV_MISSION_INVALID_SEQUENCE, t)]
+        item = stored[msg.seq]
+        if msg.get_type() == "MISSION_REQUEST":
+            return [item.to_float_msg(*src)]
+        return [item.to_int_msg(*src)]
+
+    def _clear(self, msg, now):
+        src, t = self._src(msg), self._mtype(msg)
+        if self._up is not None and src != self._up.partner:
+            return [self._ack(src, mavlink.MAV_MISSION_DENIED, t)]
+        targets = self.types if t == mavlink.MAV_MISSION_TYPE_ALL else (t,)
+        if any(x not in self.types for x in targets):
+            return [self._ack(src, mavlink.MAV_MISSION_UNSUPPORTED, t)]
+        code = self._deny("clear", t)
+        if code is not None:
+            return [self._ack(src, code, t)]
+        self._abort()
+        self._last_accepted = None
+        for x in targets:
+            self._stored[x] = ()
+            self._events.append(MissionCleared(x, src))
+        if mavlink.MAV_MISSION_TYPE_MISSION in targets:
+            self.current = 0
+        return [self._ack(src, mavlink.MAV_MISSION_ACCEPTED, t)]
+
+    def _set_current_msg(self, msg, now):
+        """MISSION_SET_CURRENT: answered with MISSION_CURRENT (unchanged seq if refused or out of range)."""
+        if (self._deny("set_current", mavlink.MAV_MISSION_TYPE_MISSION) is None
+                and msg.seq < len(self._stored.get(mavlink.MAV_MISSION_TYPE_MISSION, ()))):
+            self._change_current(msg.seq, self._src(msg))
+        return [self.mission_current_msg()]
+
+
+def _deg(msg, v: float) -> float:
+    """x/y in degrees, whichever message carried them."""
+    return v / 1e7 if msg.get_type() == "MISSION_ITEM_INT" else v
