@@ -1,0 +1,81 @@
+"""A UAV's planned route <-> its MAVLink mission with slack metadata.
+
+The layout itself lives in swarmlink.slackmeta (the agent needs it too); this module only maps the
+planner's Route/Visit and the scenario (origin, UAV type times, deadlines, end mode) onto it, and
+back. Planner objects are read by attribute (`route.uav`, `route.schedule[i].target/arrival/start/
+slack/latest_start/path`), so any object of that shape works.
+"""
+from __future__ import annotations
+
+from typing import Any, Iterable, Sequence
+
+from groundstation.scenario import Scenario
+from swarmlink.mavlink.items import MissionItem
+from swarmlink.slackmeta import (ARDUPILOT, Flavor, MissionFormatError, MissionSchedule, MissionVisit,
+                                 TargetMeta, decode, encode)
+
+__all__ = ["schedule_of", "build_mission", "build_missions", "decode_mission", "MissionFormatError"]
+
+
+def _return_path(scenario: Scenario, last, start) -> tuple:
+    """Waypoints around obstacles from the last target back to the start (end = return)."""
+    if not scenario.obstacles:
+        return ()
+    try:
+        from swarmlink.flightmodel import shortest_path
+    except ImportError:           # flight model not available: RTL flies straight
+        return ()
+    pts = list(shortest_path(tuple(last), tuple(start), scenario.obstacles))
+    return tuple(tuple(map(float, p)) for p in pts[1:-1])
+
+
+def _target_id(v: Any) -> int:
+    t = v.target
+    return int(getattr(t, "id", t))
+
+
+def schedule_of(scenario: Scenario, route: Any, version: int = 0) -> MissionSchedule:
+    """The MissionSchedule of one planned route (`route.uav` id, `route.schedule` visits in order)."""
+    uav = scenario.uav(int(getattr(route.uav, "id", route.uav)))
+    work = scenario.type_of(uav.id).work_time
+    visits = []
+    for v in route.schedule:
+        tid = _target_id(v)
+        target = scenario.target(tid)
+        meta = TargetMeta(target=tid, deadline=target.deadline, slack=float(v.slack),
+                          latest_start=float(v.latest_start), start=float(v.start),
+                          arrival=float(getattr(v, "arrival", v.start)), version=int(version))
+        path = tuple(tuple(map(float, p)) for p in (getattr(v, "path", None) or ()))
+        visits.append(MissionVisit(meta=meta, position=target.position, hold=work, path=path))
+    ret = ()
+    if scenario.mission.end == "return":
+        last = visits[-1].position if visits else uav.start
+        ret = _return_path(scenario, last, uav.start)
+    return MissionSchedule(start=uav.start, visits=tuple(visits), end=scenario.mission.end, return_path=ret)
+
+
+def build_mission(scenario: Scenario, route: Any, *, version: int = 0,
+                  flavor: Flavor = ARDUPILOT) -> list[MissionItem]:
+    """The mission items (seq 0..n-1) to upload to the route's UAV."""
+    return encode(schedule_of(scenario, route, version), scenario.mission.origin, flavor)
+
+
+def build_missions(scenario: Scenario, plan: Any, *, version: int = 0,
+                   flavor: Flavor = ARDUPILOT) -> dict[int, list[MissionItem]]:
+    """{uav id: mission items} for every UAV of the scenario; a UAV without targets gets take-off + end."""
+    by_uav = {int(getattr(r.uav, "id", r.uav)): r for r in plan.routes}
+    out = {}
+    for u in scenario.uavs:
+        route = by_uav.get(u.id)
+        if route is None:
+            out[u.id] = encode(MissionSchedule(start=u.start, visits=(), end=scenario.mission.end),
+                               scenario.mission.origin, flavor)
+        else:
+            out[u.id] = build_mission(scenario, route, version=version, flavor=flavor)
+    return out
+
+
+def decode_mission(scenario: Scenario, items: Sequence[MissionItem] | Iterable[MissionItem],
+                   flavor: Flavor | None = None) -> MissionSchedule:
+    """A downloaded mission back to its schedule (times, slack, deadlines, paths in scenario ENU)."""
+    return decode(items, scenario.mission.origin, flavor)

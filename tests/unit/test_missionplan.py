@@ -1,0 +1,76 @@
+"""groundstation.missionplan: a planned route of a real scenario -> mission items -> the same schedule."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+
+from groundstation import scenario as sc
+from groundstation.missionplan import build_mission, build_missions, decode_mission
+from swarmlink.mavlink.items import MissionItem, mavlink
+
+DEMO = Path(__file__).resolve().parents[2] / "missions" / "demo.toml"
+
+
+@dataclass(frozen=True)
+class Visit:      # the planner's shape (groundstation.planner): read by attribute
+    target: int
+    arrival: float
+    start: float
+    end: float
+    slack: float
+    latest_start: float
+    path: tuple = ()
+
+
+@dataclass(frozen=True)
+class Route:
+    uav: int
+    targets: tuple
+    schedule: tuple
+
+
+@dataclass(frozen=True)
+class Plan:
+    routes: tuple
+
+
+def demo_route(s):
+    t1, t2 = s.target(11), s.target(8)
+    work = s.type_of(1).work_time
+    v1 = Visit(11, 30.0, 31.0, 31.0 + work, 9.0, 40.0, ((200.0, 60.0, 30.0), t1.position))
+    v2 = Visit(8, 80.0, 80.0, 80.0 + work, 4.5, 84.5, (t2.position,))
+    return Route(1, (11, 8), (v1, v2))
+
+
+def test_route_round_trip_via_mavlink_bytes():
+    s = sc.load(DEMO)
+    route = demo_route(s)
+    items = build_mission(s, route, version=3)
+    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    back_items = [MissionItem.from_msg(mav.parse_char(i.to_int_msg(1, 1).pack(mav))) for i in items]
+    back = decode_mission(s, back_items)
+    assert [v.target for v in back.visits] == [11, 8]
+    for v, pv in zip(back.visits, route.schedule):
+        assert v.meta.deadline == s.target(pv.target).deadline
+        assert v.meta.start == pytest.approx(pv.start, abs=1e-3)
+        assert v.end == pytest.approx(pv.end, abs=1e-3)
+        assert v.meta.slack == pytest.approx(pv.slack, abs=1e-3)
+        assert v.meta.latest_start == pytest.approx(pv.latest_start, abs=1e-3)
+        assert v.meta.arrival == pytest.approx(pv.arrival, abs=1e-3)
+        assert v.meta.version == 3
+        assert v.hold == pytest.approx(s.type_of(1).work_time)
+        assert len(v.path) == len(pv.path)
+        for a, b in zip(v.path, pv.path):
+            assert a == pytest.approx(b, abs=0.02)
+    assert back.start == pytest.approx(s.uav(1).start, abs=0.02)
+    assert back.end == s.mission.end
+
+
+def test_every_uav_gets_a_mission():
+    s = sc.load(DEMO)
+    missions = build_missions(s, Plan((demo_route(s),)))
+    assert sorted(missions) == [u.id for u in s.uavs]
+    empty = decode_mission(s, missions[2])
+    assert empty.visits == () and empty.start == pytest.approx(s.uav(2).start, abs=0.02)
