@@ -1,1 +1,89 @@
-"""Centralized allocation and scheduling (pure numpy/scipy)."""
+"""Centralized allocation and scheduling (pure numpy/scipy, no I/O).
+
+    from groundstation.planner import plan, replan, check
+    p = plan(scenario, objective="time", solver="sa", seed=0, time_limit=None)
+    p.to_json()           # design.md section 3
+
+Solvers: "sa" (simulated annealing, anytime), "milp" (the paper's ILP through HiGHS, exact with
+a gap), "list" (list scheduling, the paper's baseline). Every plan is scored by `evaluator`.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from groundstation.planner.evaluator import check, cost_of, evaluate, route_kernel, routes_of
+from groundstation.planner.instance import FLEX_K, Instance, build
+from groundstation.planner.types import (OBJECTIVES, SOLVERS, InfeasibleError, Plan, PlanError, Route,
+                                         Visit)
+from groundstation.scenario import Scenario
+
+__all__ = ["plan", "replan", "check", "evaluate", "build", "default_budget", "Plan", "Route", "Visit",
+           "PlanError", "InfeasibleError", "Instance", "OBJECTIVES", "SOLVERS", "FLEX_K", "routes_of",
+           "route_kernel", "cost_of", "solve"]
+
+DEFAULT_BETA = 0.1     # weighted cost: 1 m of flight weighs 0.1 s of lateness
+DEFAULT_GAMMA = 0.5    # weighted cost: 1 s of flexibility is worth 0.5 s of lateness
+
+
+def default_budget(n_targets: int) -> float:
+    """Seconds the anytime solvers get when the caller gives no --time-limit."""
+    return float(min(25.0, max(1.5, 1.0 + 0.025 * n_targets)))
+
+
+def plan(scenario: Scenario, objective: str = "time", solver: str = "sa", seed: int = 0,
+         time_limit: float | None = None, alpha: float = 1.0, beta: float = DEFAULT_BETA,
+         gamma: float = DEFAULT_GAMMA, max_iter: int | None = None) -> Plan:
+    """Plan `scenario` from mission start. `max_iter` bounds the annealer (deterministic runs)."""
+    return solve(build(scenario), objective=objective, solver=solver, seed=seed, time_limit=time_limit,
+                 alpha=alpha, beta=beta, gamma=gamma, max_iter=max_iter)
+
+
+def solve(inst: Instance, objective: str = "time", solver: str = "sa", seed: int = 0,
+          time_limit: float | None = None, alpha: float = 1.0, beta: float = DEFAULT_BETA,
+          gamma: float = DEFAULT_GAMMA, max_iter: int | None = None, init: list[list[int]] | None = None,
+          unassigned: tuple[int, ...] = ()) -> Plan:
+    if objective not in OBJECTIVES:
+        raise ValueError(f"unknown objective {objective!r} (choose from {', '.join(OBJECTIVES)})")
+    if solver not in SOLVERS:
+        raise ValueError(f"unknown solver {solver!r} (choose from {', '.join(SOLVERS)})")
+    if time_limit is not None and time_limit <= 0:
+        raise ValueError(f"time limit must be positive, got {time_limit}")
+    kw = dict(objective=objective, alpha=alpha, beta=beta, gamma=gamma, seed=seed, unassigned=unassigned)
+    t0 = time.perf_counter()
+    if inst.m == 0:
+        raise InfeasibleError("no UAV available to fly the targets")
+    if solver == "list":
+        from groundstation.planner.listsched import list_schedule
+        routes = list_schedule(inst)
+        return evaluate(inst, routes, None, solver="list", runtime_s=time.perf_counter() - t0,
+                        status="heuristic", **kw)
+    if solver == "milp":
+        from groundstation.planner.milp import solve_milp
+        limit = time_limit if time_limit is not None else max(10.0, 2 * default_budget(inst.n))
+        res = solve_milp(inst, objective, alpha=alpha, beta=beta, gamma=gamma, time_limit=limit)
+        return evaluate(inst, res.routes, res.waits, solver="milp", runtime_s=time.perf_counter() - t0,
+                        gap=res.gap, status=res.status, iterations=res.nodes, best_at=0, **kw)
+    from groundstation.planner.anneal import Annealer
+    from groundstation.planner.listsched import earliest_finish, list_schedule
+    limit = time_limit if time_limit is not None else default_budget(inst.n)
+    ann = Annealer(inst, objective, alpha, beta, gamma, seed)
+    starts = [init] if init is not None else [list_schedule(inst), earliest_finish(inst)]
+    start = min(starts, key=lambda r: ann_key(ann, r))
+    res = ann.run(start, time_limit=limit if max_iter is None else None, max_iter=max_iter)
+    return evaluate(inst, res.routes, res.waits, solver="sa", runtime_s=time.perf_counter() - t0,
+                    iterations=res.iterations, best_at=res.best_at, status="heuristic" if res.key[0] == 0
+                    else "late", **kw)
+
+
+def ann_key(ann, routes: list[list[int]]) -> tuple:
+    ann.waits = [0.0] * ann.inst.n
+    st = [ann._stats(m, r) for m, r in enumerate(routes)]
+    D, E, T, F = sum(s[0] for s in st), max(s[1] for s in st), sum(s[2] for s in st), sum(s[3] for s in st)
+    return ann._key(T, ann._cost(D, E, T, F, sum(s[1] for s in st)))
+
+
+def replan(scenario: Scenario, state, **kw) -> Plan:
+    from groundstation.planner.replan import replan as _replan
+    return _replan(scenario, state, **kw)

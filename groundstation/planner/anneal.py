@@ -1,0 +1,239 @@
+"""Simulated annealing over routes (the paper's section 5 heuristic), made fast.
+
+State: one Python list of target indices per UAV plus a per-target wait array; per-route figures
+(distance, end, tardiness, flexibility) are cached, and a move re-scores only the one or two
+routes it touches with `evaluator.route_kernel` (the same formulas `evaluate` uses). Moves:
+relocate, swap, 2-opt within a route, 2-opt* tail exchange across routes, cross-exchange of short
+segments, and (when flexibility counts) changing a planned wait. Neighbours come from each
+target's nearest targets, so large instances stay local. Restarts reheat from the best found.
+Seeded (`random.Random(seed)`); anytime: stops at `time_limit` seconds or `max_iter` moves.
+Deadlines are hard when a feasible plan is found: lateness is penalized heavily and the best
+state is ranked first by lateness, then by the objective.
+"""
+from __future__ import annotations
+
+import math
+import random
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from groundstation.planner.evaluator import route_kernel
+from groundstation.planner.instance import Instance
+
+N_NEIGH = 12
+
+
+@dataclass
+class Result:
+    routes: list[list[int]]
+    waits: np.ndarray
+    iterations: int
+    best_at: int
+    key: tuple
+
+
+class Annealer:
+    def __init__(self, inst: Instance, objective: str, alpha: float = 1.0, beta: float = 0.1,
+                 gamma: float = 0.5, seed: int = 0):
+        self.inst, self.objective = inst, objective
+        self.alpha, self.beta, self.gamma = alpha, beta, gamma
+        self.rng = random.Random(seed)
+        self.with_flex = objective == "flexibility" or (objective == "weighted" and gamma > 0)
+        self.use_waits = self.with_flex
+        n = inst.n
+        speed = float(max(t.cruise_speed for t in inst.scenario.uav_types))
+        self.lam = {"time": 10.0, "distance": 10.0 * speed, "flexibility": 20.0 * (2 * len(inst.setc[0]) + 1)
+                    if n else 1.0, "weighted": 0.0}[objective]
+        d = inst.dist[:n, :n] + np.eye(n) * 1e18 if n else np.zeros((0, 0))
+        k = min(N_NEIGH, max(n - 1, 0))
+        self.neigh = [list(map(int, np.argsort(d[i], kind="stable")[:k])) for i in range(n)]
+        self.wscale = float(np.mean(inst.work)) if inst.m else 1.0
+
+    # -- scoring ------------------------------------------------------------------------------
+    def _stats(self, m: int, seq: list[int]) -> tuple[float, float, float, float]:
+        return route_kernel(self.inst, m, seq, self.waits, self.with_flex)
+
+    def _cost(self, D: float, E: float, T: float, F: float, Esum: float) -> float:
+        o = self.objective
+        if o == "time":
+            prim = E + 1e-3 * Esum
+        elif o == "distance":
+            prim = D + 1e-4 * Esum
+        elif o == "flexibility":
+            prim = -F + 1e-4 * D
+        else:
+            return self.alpha * T + self.beta * D - self.gamma * F
+        return prim + self.lam * T
+
+    def _key(self, T: float, cost: float) -> tuple:
+        if self.objective == "weighted":
+            return (0, cost)
+        return (T > 1e-6, cost)
+
+    # -- moves --------------------------------------------------------------------------------
+    def _locate(self, k: int) -> tuple[int, int]:
+        m = self.owner[k]
+        return m, self.routes[m].index(k)
+
+    def _propose(self):
+        """Return (changes: [(m, newseq)], wait_change or None)."""
+        rng, n, M = self.rng, self.inst.n, self.inst.m
+        k = rng.randrange(n)
+        r1, p1 = self._locate(k)
+        a = self.routes[r1]
+        x = rng.random()
+        if self.use_waits and x < 0.15:
+            w = self.waits[k]
+            nw = 0.0 if rng.random() < 0.25 else max(0.0, w + rng.gauss(0.0, self.wscale))
+            return [(r1, a)], (k, nw)
+        if rng.random() < 0.85 and self.neigh[k]:
+            k2 = rng.choice(self.neigh[k])
+        else:
+            k2 = rng.randrange(n)
+        y = rng.random()
+        if k2 == k or y < 0.04:             # relocate to a random place (reaches empty routes)
+            r2 = rng.randrange(M)
+            a2 = a[:p1] + a[p1 + 1:]
+            if r2 == r1:
+                q = rng.randrange(len(a2) + 1)
+                return [(r1, a2[:q] + [k] + a2[q:])], None
+            b = self.routes[r2]
+            q = rng.randrange(len(b) + 1)
+            return [(r1, a2), (r2, b[:q] + [k] + b[q:])], None
+        r2, p2 = self._locate(k2)
+        b = self.routes[r2]
+        if y < 0.40:                         # relocate k next to k2
+            after = rng.random() < 0.5
+            if r1 == r2:
+                a2 = a[:p1] + a[p1 + 1:]
+                q = a2.index(k2) + (1 if after else 0)
+                return [(r1, a2[:q] + [k] + a2[q:])], None
+            q = p2 + (1 if after else 0)
+            return [(r1, a[:p1] + a[p1 + 1:]), (r2, b[:q] + [k] + b[q:])], None
+        if y < 0.60:                         # swap
+            if r1 == r2:
+                s = a[:]
+                s[p1], s[p2] = s[p2], s[p1]
+                return [(r1, s)], None
+            s1, s2 = a[:], b[:]
+            s1[p1], s2[p2] = k2, k
+            return [(r1, s1), (r2, s2)], None
+        if r1 == r2:                         # 2-opt: make k2 follow k by reversing the segment between
+            i, j = (p1, p2) if p1 < p2 else (p2, p1)
+            if rng.random() < 0.5:
+                s = a[:i + 1] + a[i + 1:j + 1][::-1] + a[j + 1:]
+            else:
+                s = a[:i] + a[i:j][::-1] + a[j:]
+            return [(r1, s)], None
+        if y < 0.80:                         # 2-opt*: k then k2's tail; k2's head then k's tail
+            return [(r1, a[:p1 + 1] + b[p2:]), (r2, b[:p2] + a[p1 + 1:])], None
+        l1, l2 = rng.randint(0, 3), rng.randint(1, 3)   # cross-exchange of short segments
+        s1 = a[:p1] + b[p2:p2 + l2] + a[p1 + l1:]
+        s2 = b[:p2] + a[p1:p1 + l1] + b[p2 + l2:]
+        return [(r1, s1), (r2, s2)], None
+
+    # -- main loop ----------------------------------------------------------------------------
+    def run(self, init: list[list[int]], waits: np.ndarray | None = None, time_limit: float | None = 2.0,
+            max_iter: int | None = None, restarts: int = 3, clock: Callable[[], float] = time.perf_counter
+            ) -> Result:
+        inst = self.inst
+        n, M = inst.n, inst.m
+        self.routes = [list(r) for r in init]
+        self.waits = [0.0] * n if waits is None else [float(x) for x in waits]
+        if not self.use_waits:
+            self.waits = [0.0] * n
+        self.owner = [0] * n
+        for m, r in enumerate(self.routes):
+            for k in r:
+                self.owner[k] = m
+        st = [list(self._stats(m, r)) for m, r in enumerate(self.routes)]
+        D, T, F, Esum = (sum(s[i] for s in st) for i in (0, 2, 3, 1))
+        E = max(s[1] for s in st)
+        cur = self._cost(D, E, T, F, Esum)
+        best_key = self._key(T, cur)
+        best = ([r[:] for r in self.routes], self.waits[:])
+        it = best_at = 0
+        if n == 0 or (n == 1 and M == 1 and not self.use_waits):
+            return Result(best[0], np.array(best[1]), 0, 0, best_key)
+        t_start = clock()
+        # calibrate the temperature on a sample of worsening moves
+        ups = []
+        for _ in range(60):
+            ch, wc = self._propose()
+            c2 = self._trial(ch, wc, st, D, T, F, Esum)[0]
+            if c2 > cur:
+                ups.append(c2 - cur)
+        t0 = (float(np.median(ups)) if ups else 1.0) / math.log(2.0)
+        t_end = t0 * 1e-4
+        runs = max(1, restarts + 1)
+        check_every = 128
+        now = t_start
+        for run in range(runs):
+            if run:
+                self.routes = [r[:] for r in best[0]]
+                self.waits = best[1][:]
+                for m, r in enumerate(self.routes):
+                    for k in r:
+                        self.owner[k] = m
+                st = [list(self._stats(m, r)) for m, r in enumerate(self.routes)]
+                D, T, F, Esum = (sum(s[i] for s in st) for i in (0, 2, 3, 1))
+                E = max(s[1] for s in st)
+                cur = self._cost(D, E, T, F, Esum)
+            hot = t0 * (1.0 if run == 0 else 0.3)
+            run_iters = None if max_iter is None else max(1, max_iter // runs)
+            run_time = None if time_limit is None else time_limit / runs
+            r_start, r_it = now, 0
+            temp = hot
+            while True:
+                if r_it % check_every == 0:
+                    now = clock()
+                    if run_iters is not None:
+                        frac = r_it / run_iters
+                    else:
+                        frac = (now - r_start) / run_time if run_time else 1.0
+                    if frac >= 1.0 or (time_limit is not None and now - t_start >= time_limit):
+                        break
+                    temp = hot * (t_end / hot) ** frac
+                ch, wc = self._propose()
+                c2, new_st, nD, nT, nF, nE = self._trial(ch, wc, st, D, T, F, Esum)
+                it += 1
+                r_it += 1
+                dlt = c2 - cur
+                if dlt <= 0.0 or self.rng.random() < math.exp(-dlt / temp):
+                    for (m, seq), s in zip(ch, new_st):
+                        self.routes[m] = seq
+                        st[m] = s
+                        for k in seq:
+                            self.owner[k] = m
+                    if wc is not None:
+                        self.waits[wc[0]] = wc[1]
+                    D, T, F, Esum, cur = nD, nT, nF, nE, c2
+                    key = self._key(T, cur)
+                    if key < best_key:
+                        best_key, best_at = key, it
+                        best = ([r[:] for r in self.routes], self.waits[:])
+            if time_limit is not None and now - t_start >= time_limit:
+                break
+        return Result(best[0], np.array(best[1]), it, best_at, best_key)
+
+    def _trial(self, ch, wc, st, D, T, F, Esum):
+        old_w = None
+        if wc is not None:
+            old_w = self.waits[wc[0]]
+            self.waits[wc[0]] = wc[1]
+        new_st = [list(self._stats(m, seq)) for m, seq in ch]
+        if old_w is not None:
+            self.waits[wc[0]] = old_w
+        touched = {m for m, _ in ch}
+        for (m, _), s in zip(ch, new_st):
+            o = st[m]
+            D += s[0] - o[0]
+            T += s[2] - o[2]
+            F += s[3] - o[3]
+            Esum += s[1] - o[1]
+        E = max(max((st[m][1] for m in range(len(st)) if m not in touched), default=0.0),
+                max(s[1] for s in new_st))
+        return self._cost(D, E, T, F, Esum), new_st, D, T, F, Esum
