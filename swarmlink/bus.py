@@ -1,0 +1,231 @@
+"""The bus: a thin wrapper over one Zenoh session that speaks validated messages.
+
+Why a wrapper: every side needs the same three guarantees, so they live here once -
+- bad input never reaches (or crashes) a caller: malformed or unknown payloads are decoded strictly
+  (`bus_messages.decode`), counted and dropped; an exception in a subscriber callback is counted
+  and logged, never propagated into Zenoh's thread;
+- loss can be injected, seeded, on outgoing and/or incoming samples, so the collaboration tests can
+  run "20% of bus messages dropped" over real sessions;
+- a tap sees every raw sample (before loss injection) for the recorder.
+
+Callbacks run on a Zenoh thread: keep them short, or use `inbox()` to get a queue to poll.
+"""
+from __future__ import annotations
+
+import logging
+import queue
+import random
+import threading
+from collections import deque
+from dataclasses import dataclass
+from typing import Any, Callable
+
+from swarmlink import bus_keys, bus_messages
+from swarmlink.bus_config import BusConfig, open_session
+from swarmlink.bus_messages import DecodeError
+
+log = logging.getLogger("swarmlink.bus")
+
+MessageCallback = Callable[[str, Any], None]
+RawCallback = Callable[[str, bytes], None]
+
+
+@dataclass(frozen=True)
+class Loss:
+    """Drop this fraction of outgoing / incoming samples, from a seeded random stream."""
+    outgoing: float = 0.0
+    incoming: float = 0.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for name in ("outgoing", "incoming"):
+            v = getattr(self, name)
+            if not 0.0 <= v <= 1.0:
+                raise ValueError(f"loss {name} must be in [0, 1], got {v}")
+
+
+@dataclass(frozen=True)
+class BusCounters:
+    published: int = 0          # samples handed to Zenoh
+    dropped_out: int = 0        # outgoing samples dropped by loss injection
+    received: int = 0           # valid messages delivered to callbacks
+    dropped_in: int = 0         # incoming samples dropped by loss injection
+    malformed: int = 0          # incoming payloads that failed strict decoding (dropped)
+    callback_errors: int = 0    # exceptions raised by subscriber callbacks (logged, swallowed)
+
+
+class Subscription:
+    """Handle of one subscription; `close()` undeclares it (idempotent)."""
+
+    def __init__(self, bus: "Bus", sub: Any, key_expr: str):
+        self._bus, self._sub, self.key_expr = bus, sub, key_expr
+
+    def close(self) -> None:
+        sub, self._sub = self._sub, None
+        if sub is not None:
+            try:
+                sub.undeclare()
+            except Exception:   # session already closed: nothing left to undeclare
+                pass
+            self._bus._forget(self)
+
+
+class Bus:
+    def __init__(self, session: Any, *, loss: Loss | None = None, owns_session: bool = True, name: str = ""):
+        self.session = session
+        self.name = name
+        self._owns = owns_session
+        self._loss = loss or Loss()
+        self._rng = random.Random(self._loss.seed)
+        self._lock = threading.Lock()
+        self._c = {f: 0 for f in BusCounters.__dataclass_fields__}
+        self._subs: list[Subscription] = []
+        self._closed = False
+        self.malformed_reasons: deque[tuple[str, str]] = deque(maxlen=32)   # (key, reason), newest last
+
+    @classmethod
+    def open(cls, config: BusConfig, *, loss: Loss | None = None, name: str = "") -> "Bus":
+        return cls(open_session(config), loss=loss, owns_session=True, name=name)
+
+    # -- counters and loss ---------------------------------------------------------------------
+    def _count(self, field: str, n: int = 1) -> None:
+        with self._lock:
+            self._c[field] += n
+
+    def _drop(self, fraction: float) -> bool:
+        if fraction <= 0.0:
+            return False
+        with self._lock:
+            return self._rng.random() < fraction
+
+    @property
+    def counters(self) -> BusCounters:
+        with self._lock:
+            return BusCounters(**self._c)
+
+    def set_loss(self, loss: Loss) -> None:
+        """Change loss injection at run time (re-seeds the random stream)."""
+        with self._lock:
+            self._loss, self._rng = loss, random.Random(loss.seed)
+
+    # -- publishing ----------------------------------------------------------------------------
+    def publish(self, key: str, msg: Any) -> bool:
+        """Encode and put a registered message; False if loss injection dropped it."""
+        return self.publish_raw(key, bus_messages.encode(msg))
+
+    def publish_raw(self, key: str, payload: bytes, *, lossy: bool = True) -> bool:
+        if lossy and self._drop(self._loss.outgoing):
+            self._count("dropped_out")
+            return False
+        self.session.put(key, payload, express=True)
+        self._count("published")
+        return True
+
+    def publish_mavlink(self, frame: bytes, msgname: str | None = None) -> bool:
+        """Bridge one raw MAVLink 2 frame to mavlink/<sysid>/<compid>/<MSGNAME> (unsigned frames only:
+        strip signatures first, see `swarmlink.record_mavlink.strip_signature`)."""
+        from swarmlink.record_mavlink import frame_header
+
+        h = frame_header(frame)
+        if h is None:
+            raise ValueError("not a MAVLink frame")
+        return self.publish_raw(bus_keys.mavlink(h.sysid, h.compid, msgname or h.name), bytes(frame))
+
+    # -- subscribing ---------------------------------------------------------------------------
+    def _declare(self, key_expr: str, handler: Callable[[Any], None]) -> Subscription:
+        if self._closed:
+            raise RuntimeError("bus is closed")
+        sub = Subscription(self, None, key_expr)
+        sub._sub = self.session.declare_subscriber(key_expr, handler)
+        with self._lock:
+            self._subs.append(sub)
+        return sub
+
+    def _forget(self, sub: Subscription) -> None:
+        with self._lock:
+            if sub in self._subs:
+                self._subs.remove(sub)
+
+    def _call(self, cb: Callable[..., None], *args: Any) -> None:
+        try:
+            cb(*args)
+        except Exception:
+            self._count("callback_errors")
+            log.exception("bus %s: subscriber callback failed", self.name)
+
+    def subscribe(self, key_expr: str, callback: MessageCallback,
+                  types: tuple[type, ...] | None = None) -> Subscription:
+        """callback(key, message) for every valid message on key_expr (of `types`, if given).
+
+        A payload that fails strict decoding, or is of another type than `types`, is counted as
+        malformed and dropped."""
+
+        def handler(sample: Any) -> None:
+            if self._drop(self._loss.incoming):
+                self._count("dropped_in")
+                return
+            key = str(sample.key_expr)
+            try:
+                msg = bus_messages.decode(sample.payload.to_bytes())
+                if types is not None and not isinstance(msg, types):
+                    raise DecodeError(f"unexpected type {type(msg).__name__} on {key_expr}")
+            except DecodeError as e:
+                self._count("malformed")
+                with self._lock:
+                    self.malformed_reasons.append((key, str(e)))
+                log.debug("bus %s: dropped malformed sample on %s: %s", self.name, key, e)
+                return
+            self._count("received")
+            self._call(callback, key, msg)
+
+        return self._declare(key_expr, handler)
+
+    def subscribe_raw(self, key_expr: str, callback: RawCallback, *, lossy: bool = True) -> Subscription:
+        """callback(key, payload bytes) for every sample; no decoding (e.g. mavlink/** frames)."""
+
+        def handler(sample: Any) -> None:
+            if lossy and self._drop(self._loss.incoming):
+                self._count("dropped_in")
+                return
+            self._call(callback, str(sample.key_expr), sample.payload.to_bytes())
+
+        return self._declare(key_expr, handler)
+
+    def tap(self, key_expr: str, callback: RawCallback) -> Subscription:
+        """Every raw sample on key_expr, never subject to loss injection: what the recorder uses."""
+        return self.subscribe_raw(key_expr, callback, lossy=False)
+
+    def inbox(self, key_expr: str, types: tuple[type, ...] | None = None,
+              maxsize: int = 10000) -> tuple["queue.Queue[tuple[str, Any]]", Subscription]:
+        """A queue of (key, message) to poll from the caller's own thread; full queue -> dropped."""
+        q: queue.Queue[tuple[str, Any]] = queue.Queue(maxsize)
+
+        def put(key: str, msg: Any) -> None:
+            try:
+                q.put_nowait((key, msg))
+            except queue.Full:
+                self._count("dropped_in")
+
+        return q, self.subscribe(key_expr, put, types)
+
+    # -- lifetime ------------------------------------------------------------------------------
+    def close(self) -> None:
+        """Undeclare every subscription and close the session if this bus opened it (idempotent)."""
+        if self._closed:
+            return
+        self._closed = True
+        with self._lock:
+            subs = list(self._subs)
+        for s in subs:
+            s.close()
+        if self._owns:
+            try:
+                self.session.close()
+            except Exception:   # closing twice or after the runtime went away is harmless
+                pass
+
+    def __enter__(self) -> "Bus":
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()

@@ -1,0 +1,83 @@
+"""The Zenoh key space, in one place so every side (ground station, agents, recorder) agrees.
+
+    swarm/<mission>/uav/<id>/state            UavState, each agent ~1-5 Hz
+    swarm/<mission>/uav/<id>/event            agent events (FSM transitions, target done)
+    swarm/<mission>/collab/request/<req>      CollabRequest (<req> = request id)
+    swarm/<mission>/collab/offer/<req>/<id>   CollabOffer from helper <id>
+    swarm/<mission>/collab/award/<req>        CollabAward
+    swarm/<mission>/collab/ack/<req>/<id>     CollabAck from helper <id>
+    swarm/<mission>/collab/done/<req>         CollabDone
+    swarm/<mission>/gcs/plan                  GcsPlan
+    swarm/<mission>/gcs/command/<id>          GcsCommand to UAV <id> (0 = all)
+    swarm/<mission>/gcs/status                GcsStatus
+    mavlink/<sysid>/<compid>/<MSGNAME>        raw MAVLink 2 frame (telemetry bridge), the convention
+                                              of other MAVLink-over-Zenoh bridges
+
+Mission names and ids become single key chunks: anything outside [A-Za-z0-9_.-] is replaced by "_",
+so a mission called "my demo" lives under swarm/my_demo/... and no name can inject "*" or "/".
+"""
+from __future__ import annotations
+
+import re
+
+ROOT = "swarm"
+MAVLINK_ROOT = "mavlink"
+
+_BAD = re.compile(r"[^A-Za-z0-9_.\-]")
+
+
+def chunk(s: object) -> str:
+    """One safe key chunk from a name or id."""
+    c = _BAD.sub("_", str(s))
+    return c or "_"
+
+
+def mission_prefix(mission: str) -> str:
+    return f"{ROOT}/{chunk(mission)}"
+
+
+def mission_all(mission: str) -> str:
+    """Every key of one mission: what the recorder taps."""
+    return f"{mission_prefix(mission)}/**"
+
+
+def uav_state(mission: str, uav: int | str) -> str:
+    return f"{mission_prefix(mission)}/uav/{chunk(uav)}/state"
+
+
+def uav_event(mission: str, uav: int | str) -> str:
+    return f"{mission_prefix(mission)}/uav/{chunk(uav)}/event"
+
+
+def all_states(mission: str) -> str:
+    return f"{mission_prefix(mission)}/uav/*/state"
+
+
+def collab(mission: str, kind: str, request_id: str = "*", uav: int | str | None = None) -> str:
+    """kind in request | offer | award | ack | done; request_id "*" for a subscription."""
+    if kind not in ("request", "offer", "award", "ack", "done"):
+        raise ValueError(f"unknown collab key kind {kind!r}")
+    k = f"{mission_prefix(mission)}/collab/{kind}/{chunk(request_id) if request_id != '*' else '*'}"
+    if uav is not None:
+        k += f"/{chunk(uav) if uav != '*' else '*'}"
+    return k
+
+
+def collab_all(mission: str) -> str:
+    return f"{mission_prefix(mission)}/collab/**"
+
+
+def gcs(mission: str, what: str, uav: int | str | None = None) -> str:
+    """what in plan | command | status; command takes the UAV id (0 = all)."""
+    if what not in ("plan", "command", "status"):
+        raise ValueError(f"unknown gcs key {what!r}")
+    k = f"{mission_prefix(mission)}/gcs/{what}"
+    return k if uav is None else f"{k}/{chunk(uav) if uav != '*' else '*'}"
+
+
+def mavlink(sysid: int, compid: int, msgname: str) -> str:
+    return f"{MAVLINK_ROOT}/{int(sysid)}/{int(compid)}/{chunk(msgname)}"
+
+
+def mavlink_all(sysid: int | str = "*") -> str:
+    return f"{MAVLINK_ROOT}/{sysid}/**"
