@@ -1,0 +1,153 @@
+"""Link: heartbeat emission, peer tracking and link health, sans-IO.
+
+    link = Link(sysid=255, compid=190)                                   # a GCS; or for a vehicle:
+    link = Link(1, 1, mav_type=MAV_TYPE_QUADROTOR, autopilot=MAV_AUTOPILOT_ARDUPILOTMEGA)
+    out = link.poll(now)          # [HEARTBEAT] when one is due (every `heartbeat_interval`, 1 Hz default)
+    link.handle(msg, now)         # every received message: peer table, sequence-gap loss estimate
+    link.peers() -> list[Peer]    # frozen snapshots, keyed by (sysid, compid)
+    link.peer(sysid, compid), link.alive(sysid, compid, now), link.loss(sysid, compid)
+    link.pop_events() -> [PeerFound | PeerLost | PeerRegained]   (found on the first HEARTBEAT;
+                                  lost after `lost_after` s, default 3, without any message; regained)
+    link.set_status(base_mode=..., custom_mode=..., system_status=...)   # what our HEARTBEAT says
+
+Loss estimate: MAVLink's per-sender 8-bit sequence number; a forward gap of d counts d-1 lost
+packets (wrap-around at 256 handled); a backward jump of less than 128 is a late (reordered) packet
+that was counted as lost and is now credited back; a repeat of the last seq is a duplicate.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+from .items import mavlink
+
+
+@dataclass(frozen=True)
+class Peer:
+    sysid: int
+    compid: int
+    mav_type: int | None = None
+    autopilot: int | None = None
+    base_mode: int = 0
+    custom_mode: int = 0
+    system_status: int = 0
+    first_heard: float = 0.0
+    last_heard: float = 0.0
+    last_heartbeat: float | None = None
+    received: int = 0
+    lost: int = 0
+    duplicates: int = 0
+    last_seq: int | None = None
+    is_lost: bool = False
+
+    @property
+    def loss(self) -> float:
+        n = self.received + self.lost
+        return self.lost / n if n else 0.0
+
+    @property
+    def armed(self) -> bool:
+        return bool(self.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+
+
+@dataclass(frozen=True)
+class PeerFound:
+    peer: Peer
+
+
+@dataclass(frozen=True)
+class PeerLost:
+    peer: Peer
+
+
+@dataclass(frozen=True)
+class PeerRegained:
+    peer: Peer
+
+
+class Link:
+    def __init__(self, sysid: int, compid: int, *, mav_type: int = mavlink.MAV_TYPE_GCS,
+                 autopilot: int = mavlink.MAV_AUTOPILOT_INVALID, heartbeat_interval: float = 1.0,
+                 lost_after: float = 3.0):
+        self.sysid, self.compid = sysid, compid
+        self.mav_type, self.autopilot = mav_type, autopilot
+        self.heartbeat_interval, self.lost_after = heartbeat_interval, lost_after
+        self.base_mode = self.custom_mode = 0
+        self.system_status = mavlink.MAV_STATE_ACTIVE
+        self._next_hb: float | None = None
+        self._peers: dict[tuple[int, int], Peer] = {}
+        self._events: list = []
+
+    def set_status(self, *, base_mode: int | None = None, custom_mode: int | None = None,
+                   system_status: int | None = None) -> None:
+        if base_mode is not None:
+            self.base_mode = base_mode
+        if custom_mode is not None:
+            self.custom_mode = custom_mode
+        if system_status is not None:
+            self.system_status = system_status
+
+    def heartbeat(self):
+        return mavlink.MAVLink_heartbeat_message(self.mav_type, self.autopilot, self.base_mode, self.custom_mode,
+                                                 self.system_status, 3)
+
+    def poll(self, now: float) -> list:
+        for key, p in self._peers.items():
+            if not p.is_lost and now - p.last_heard > self.lost_after:
+                self._peers[key] = p = replace(p, is_lost=True)
+                self._events.append(PeerLost(p))
+        if self._next_hb is None or now >= self._next_hb:
+            # keep a steady cadence; if we fell far behind (a stalled loop), restart from now
+            base = self._next_hb if self._next_hb is not None and now - self._next_hb < self.heartbeat_interval else now
+            self._next_hb = base + self.heartbeat_interval
+            return [self.heartbeat()]
+        return []
+
+    def handle(self, msg, now: float) -> list:
+        key = (msg.get_srcSystem(), msg.get_srcComponent())
+        if key == (self.sysid, self.compid):
+            return []
+        p = self._peers.get(key) or Peer(*key, first_heard=now)
+        p = _count_seq(p, msg.get_seq())
+        p = replace(p, last_heard=now)
+        was_lost = p.is_lost
+        if msg.get_type() == "HEARTBEAT":
+            first = p.last_heartbeat is None
+            p = replace(p, mav_type=msg.type, autopilot=msg.autopilot, base_mode=msg.base_mode,
+                        custom_mode=msg.custom_mode, system_status=msg.system_status, last_heartbeat=now)
+            if first:
+                self._events.append(PeerFound(p))
+        if was_lost:
+            p = replace(p, is_lost=False)
+            self._events.append(PeerRegained(p))
+        self._peers[key] = p
+        return []
+
+    def peers(self) -> list[Peer]:
+        return list(self._peers.values())
+
+    def peer(self, sysid: int, compid: int) -> Peer | None:
+        return self._peers.get((sysid, compid))
+
+    def alive(self, sysid: int, compid: int, now: float) -> bool:
+        p = self._peers.get((sysid, compid))
+        return p is not None and now - p.last_heard <= self.lost_after
+
+    def loss(self, sysid: int, compid: int) -> float:
+        p = self._peers.get((sysid, compid))
+        return p.loss if p else 0.0
+
+    def pop_events(self) -> list:
+        ev, self._events = self._events, []
+        return ev
+
+
+def _count_seq(p: Peer, seq: int) -> Peer:
+    if p.last_seq is None:
+        return replace(p, last_seq=seq, received=p.received + 1)
+    d = (seq - p.last_seq) & 0xFF
+    if d == 0:
+        return replace(p, duplicates=p.duplicates + 1)
+    if d < 128:
+        return replace(p, last_seq=seq, received=p.received + 1, lost=p.lost + d - 1)
+    # a late packet (reordered): it was counted lost when the gap opened
+    return replace(p, received=p.received + 1, lost=max(0, p.lost - 1))
