@@ -1,0 +1,131 @@
+"""Bus messages of the collaboration protocol (vehicle_agent.collab_fsm), registered with the bus.
+
+They extend swarmlink.bus_messages' generic collab types with what exactly-once needs: every
+handover carries the target's ownership *epoch* (bumped by each change of owner, stored in the
+mission's slack metadata as its version) and every agent periodically publishes its claims
+(owned targets with epochs, and the ones it has closed), so duplicates, losses, restarts and
+vanished peers resolve to one owner: the highest (epoch, uav id) claim wins.
+
+Times are mission seconds of the sender's clock; activities are slackmeta masks
+(1 detect | 2 handle | 4 assess). Keys: `topic(msg, mission)` (swarmlink.bus_keys layout).
+"""
+from __future__ import annotations
+
+from swarmlink import bus_keys
+from swarmlink.bus_messages import message
+
+Vec3 = tuple[float, float, float]
+
+
+@message("help_request", 1)
+class HelpRequest:
+    """A UAV at risk asks its peers to take over (the remaining activities of) one target."""
+    req_id: str
+    requester: int
+    target: int
+    activities: int
+    position: tuple[float, float, float]
+    deadline: float
+    epoch: int                    # the requester's current ownership epoch of the target
+    round: int = 1
+    time: float = 0.0
+
+
+@message("help_offer", 1)
+class HelpOffer:
+    """A peer with enough slack offers to do it, finishing at `finish`; binding for `valid_for` s."""
+    req_id: str
+    helper: int
+    requester: int
+    target: int
+    finish: float
+    detour: float                 # extra seconds its own route gets longer by
+    valid_for: float
+    time: float = 0.0
+
+
+@message("help_award", 1)
+class HelpAward:
+    """The requester gives the work to one helper, at a new epoch; resent until acknowledged."""
+    req_id: str
+    requester: int
+    helper: int
+    target: int
+    epoch: int
+    activities: int
+    position: tuple[float, float, float]
+    deadline: float
+    time: float = 0.0
+
+
+@message("help_ack", 1)
+class HelpAck:
+    """The helper's answer to an award: accepted only after the work is in its autopilot mission."""
+    req_id: str
+    helper: int
+    requester: int
+    target: int
+    epoch: int
+    accepted: bool
+    time: float = 0.0
+
+
+@message("target_done", 1)
+class TargetDone:
+    uav: int
+    target: int
+    epoch: int
+    late: bool
+    time: float = 0.0
+
+
+@message("target_skipped", 1)
+class TargetSkipped:
+    """Policy "skip": the target is left unfinished (paper Fig. 3) and reported."""
+    uav: int
+    target: int
+    epoch: int
+    reason: str
+    time: float = 0.0
+
+
+@message("claims", 1)
+class Claims:
+    """Periodic: what this agent owns ((target, epoch) pairs) and has closed (done or skipped)."""
+    uav: int
+    owned: tuple[tuple[int, int], ...]
+    closed: tuple[int, ...] = ()
+    time: float = 0.0
+
+
+@message("fsm_transition", 1)
+class Transition:
+    """One FSM state change (published so every decision is recorded)."""
+    uav: int
+    source: str
+    dest: str
+    event: str
+    target: int = 0
+    req_id: str = ""
+    note: str = ""
+    time: float = 0.0
+
+
+COLLAB_TYPES = (HelpRequest, HelpOffer, HelpAward, HelpAck, TargetDone, TargetSkipped, Claims, Transition)
+
+
+def topic(msg, mission: str) -> str:
+    """The bus key a collaboration message is published on."""
+    if isinstance(msg, HelpRequest):
+        return bus_keys.collab(mission, "request", msg.req_id)
+    if isinstance(msg, HelpOffer):
+        return bus_keys.collab(mission, "offer", msg.req_id, msg.helper)
+    if isinstance(msg, HelpAward):
+        return bus_keys.collab(mission, "award", msg.req_id)
+    if isinstance(msg, HelpAck):
+        return bus_keys.collab(mission, "ack", msg.req_id, msg.helper)
+    if isinstance(msg, (TargetDone, TargetSkipped)):
+        return bus_keys.collab(mission, "done", f"t{msg.target}")
+    if isinstance(msg, (Claims, Transition)):
+        return bus_keys.uav_event(mission, msg.uav)
+    raise TypeError(f"{type(msg).__name__} is not a collaboration message")

@@ -1,0 +1,306 @@
+"""The collaboration FSM driven message by message with fake time: every transition and timeout."""
+from __future__ import annotations
+
+import pytest
+
+from swarmlink.collab_messages import (Claims, HelpAck, HelpAward, HelpOffer, HelpRequest, TargetDone,
+                                       TargetSkipped, Transition)
+from swarmlink.slackmeta import ALL_ACTIVITIES, ASSESS, DETECT, HANDLE
+from vehicle_agent.collab_fsm import (TIMERS, TRANSITIONS, CollabFSM, CollabProtocolError, Config, Forecast,
+                                      InsertWork, Owned, Quote, RemoveWork, State, WorkFinished, WorkInserted)
+
+POS = (100.0, 50.0, 30.0)
+
+
+def owned(t=7, epoch=0, deadline=100.0):
+    return Owned(target=t, epoch=epoch, position=POS, deadline=deadline)
+
+
+def of(out, cls):
+    return [m for m in out if isinstance(m, cls)]
+
+
+def one(out, cls):
+    ms = of(out, cls)
+    assert len(ms) == 1, out
+    return ms[0]
+
+
+def requester(**cfg):
+    return CollabFSM(1, [owned()], estimator=lambda r, now: None, config=Config(**cfg), boot="b")
+
+
+def helper(uav=2, quote=Quote(finish=90.0, detour=12.0), **cfg):
+    return CollabFSM(uav, [owned(t=20, deadline=500.0)], estimator=lambda r, now: quote, config=Config(**cfg))
+
+
+def at_risk(fsm, now=10.0):
+    return fsm.handle(Forecast(((7, 130.0, 0),)), now)
+
+
+def offer(req, helper=2, finish=90.0):
+    return HelpOffer(req.req_id, helper, req.requester, req.target, finish, 5.0, 3.0, 0.0)
+
+
+def to_awarding(fsm, now=10.0, helpers=(2,)):
+    req = one(at_risk(fsm, now), HelpRequest)
+    for i, h in enumerate(helpers):
+        fsm.handle(offer(req, h, finish=90.0 + i), now + 0.1)
+    out = fsm.poll(now + 1.0)
+    return req, one(out, HelpAward)
+
+
+# ---------------------------------------------------------------------------------------------
+def test_table_rows_name_real_handlers():
+    fsm = requester()
+    for name in list(TRANSITIONS.values()) + list(TIMERS.values()):
+        assert callable(getattr(fsm, name))
+
+
+def test_event_not_allowed_raises():
+    fsm = requester()
+    with pytest.raises(CollabProtocolError, match="WorkInserted not allowed in state normal"):
+        fsm.handle(WorkInserted("x", True), 0.0)
+    with pytest.raises(CollabProtocolError):
+        fsm.handle(object(), 0.0)
+
+
+def test_on_time_forecast_stays_normal():
+    fsm = requester()
+    assert fsm.handle(Forecast(((7, 99.0, 0),)), 1.0) == []
+    assert fsm.state is State.NORMAL
+
+
+def test_no_collab_never_requests():
+    fsm = requester(collaborate=False)
+    assert at_risk(fsm) == [] and fsm.state is State.NORMAL
+
+
+def test_at_risk_requests_remaining_activities():
+    fsm = requester()
+    out = fsm.handle(Forecast(((7, 130.0, DETECT),)), 10.0)
+    req = one(out, HelpRequest)
+    assert (req.target, req.activities, req.deadline, req.epoch, req.round) == (7, HANDLE | ASSESS, 100.0, 0, 1)
+    assert one(out, Transition).dest == "requesting" and fsm.state is State.REQUESTING
+    assert fsm.poll(10.5) == []                                  # window still open
+
+
+def test_best_offer_awarded_at_next_epoch_and_resent_until_acked():
+    fsm = requester()
+    req, award = to_awarding(fsm, helpers=(3, 2))
+    assert award.helper == 3 and award.epoch == 1 and fsm.state is State.AWARDING   # earliest finish wins
+    assert fsm.poll(11.1) == []
+    assert one(fsm.poll(11.25), HelpAward).req_id == req.req_id                     # resent
+    out = fsm.handle(HelpAck(req.req_id, 3, 1, 7, 1, True), 11.3)
+    assert one(out, RemoveWork) == RemoveWork(7, ALL_ACTIVITIES, "handed_over")
+    assert fsm.state is State.NORMAL and 7 not in fsm.owned and fsm.granted == 1
+    assert fsm.handle(HelpAck(req.req_id, 3, 1, 7, 1, True), 11.4) == []             # duplicate ack
+    assert fsm.poll(11.5) == []                                                      # no more resends
+
+
+def test_ack_from_wrong_helper_or_request_is_ignored():
+    fsm = requester()
+    req, award = to_awarding(fsm)
+    fsm.handle(HelpAck(req.req_id, 9, 1, 7, 1, True), 11.1)
+    fsm.handle(HelpAck("other", 2, 1, 7, 1, True), 11.1)
+    assert fsm.state is State.AWARDING
+
+
+def test_refusal_takes_target_back_above_awarded_epoch_and_retries():
+    fsm = requester()
+    req, award = to_awarding(fsm)
+    out = fsm.handle(HelpAck(req.req_id, 2, 1, 7, 1, False), 11.1)
+    assert one(out, InsertWork).epoch == 2 and one(out, InsertWork).reason == "reclaim"
+    req2 = one(out, HelpRequest)
+    assert req2.round == 2 and req2.req_id != req.req_id and req2.epoch == 2
+    assert fsm.state is State.REQUESTING
+
+
+def test_award_timeout_takes_back_then_policy_continue():
+    fsm = requester(max_rounds=2)
+    req, award = to_awarding(fsm)
+    t = 11.0
+    while fsm.state is State.AWARDING:
+        t += 0.25
+        out = fsm.poll(t)
+    assert t == pytest.approx(16.0)                             # award_timeout 5 s
+    assert one(out, InsertWork).epoch == 2 and one(out, HelpRequest).round == 2
+    out = fsm.poll(t + 1.0)                                     # round 2: nobody offers
+    assert one(out, Transition).event == "continue_late" and fsm.state is State.NORMAL
+    assert 7 in fsm.owned and 7 in fsm.late
+    assert at_risk(fsm, t + 2) == []                            # no more requests for it
+
+
+def test_no_offer_rounds_then_policy_skip():
+    fsm = requester(policy="skip", max_rounds=3)
+    at_risk(fsm, 0.0)
+    out1, out2 = fsm.poll(1.0), fsm.poll(2.0)
+    assert one(out1, HelpRequest).round == 2 and one(out2, HelpRequest).round == 3
+    out = fsm.poll(3.0)
+    assert one(out, RemoveWork).reason == "skipped" and one(out, TargetSkipped).target == 7
+    assert fsm.state is State.NORMAL and 7 in fsm.closed and fsm.requests == 3
+
+
+def test_stale_messages_in_every_state_are_ignored():
+    fsm = requester()
+    stale = [HelpOffer("zz", 2, 1, 7, 1.0, 0.0, 3.0), HelpAck("zz", 2, 1, 7, 1, True)]
+    for m in stale:
+        assert fsm.handle(m, 0.0) == []
+    at_risk(fsm)
+    assert fsm.handle(HelpOffer("zz", 2, 1, 7, 1.0, 0.0, 3.0), 10.1) == []
+    assert fsm.handle(HelpRequest("q", 3, 9, 7, POS, 50.0, 0), 10.1) == []     # at risk: no slack to give
+
+
+def test_finishing_the_target_ends_the_request():
+    fsm = requester()
+    at_risk(fsm)
+    out = fsm.handle(WorkFinished(7), 12.0)
+    assert one(out, TargetDone) == TargetDone(uav=1, target=7, epoch=0, late=False, time=12.0)
+    assert fsm.state is State.NORMAL and fsm.poll(20.0) == [] and 7 in fsm.closed
+
+
+def test_late_finish_is_reported_late():
+    fsm = requester()
+    assert one(fsm.handle(WorkFinished(7), 120.0), TargetDone).late is True
+
+
+# -- helper --------------------------------------------------------------------------------
+def request(target=7, req_id="1.b.1", deadline=100.0):
+    return HelpRequest(req_id, 1, target, ALL_ACTIVITIES, POS, deadline, 0, 1, 0.0)
+
+
+def award(helper=2, req_id="1.b.1", epoch=1):
+    return HelpAward(req_id, 1, helper, 7, epoch, ALL_ACTIVITIES, POS, 100.0)
+
+
+def test_helper_offers_only_when_it_fits():
+    assert helper(quote=None).handle(request(), 0.0) == []
+    assert helper(quote=Quote(finish=101.0, detour=1.0)).handle(request(), 0.0) == []   # misses the deadline
+    h = helper()
+    assert h.handle(request(target=20), 0.0) == []              # its own target
+    o = one(h.handle(request(), 0.0), HelpOffer)
+    assert (o.helper, o.requester, o.finish, o.detour) == (2, 1, 90.0, 12.0) and h.state is State.OFFERED
+    assert one(h.handle(request(), 0.5), HelpOffer).req_id == o.req_id                   # duplicate request
+    assert h.handle(request(req_id="3.x.1"), 0.5) == []         # one offer at a time
+
+
+def test_helper_award_insert_ack_and_idempotent_retries():
+    h = helper()
+    h.handle(request(), 0.0)
+    out = h.handle(award(), 1.0)
+    ins = one(out, InsertWork)
+    assert (ins.target, ins.epoch, ins.reason, ins.req_id) == (7, 1, "award", "1.b.1") and h.state is State.ACCEPTING
+    assert h.handle(award(), 1.2) == []                         # retry while inserting: ack follows
+    with pytest.raises(CollabProtocolError):
+        h.handle(WorkInserted("other", True), 1.3)
+    ack = one(h.handle(WorkInserted("1.b.1", True), 1.5), HelpAck)
+    assert ack.accepted and ack.epoch == 1 and h.owned[7].epoch == 1 and h.state is State.NORMAL
+    again = one(h.handle(award(), 2.0), HelpAck)                # the ack was lost: same answer
+    assert again.accepted and again.req_id == ack.req_id
+
+
+def test_helper_insert_failure_or_timeout_refuses():
+    h = helper()
+    h.handle(request(), 0.0)
+    h.handle(award(), 1.0)
+    out = h.handle(WorkInserted("1.b.1", False), 2.0)
+    assert one(out, HelpAck).accepted is False and 7 not in h.owned
+    h2 = helper()
+    h2.handle(request(), 0.0)
+    h2.handle(award(), 1.0)
+    assert h2.poll(20.9) == []
+    out = h2.poll(21.0)
+    assert one(out, HelpAck).accepted is False and one(out, RemoveWork).reason == "insert_failed"
+    assert h2.state is State.NORMAL
+
+
+def test_helper_not_chosen_or_expired_refuses_late_awards():
+    h = helper()
+    h.handle(request(), 0.0)
+    assert one(h.handle(award(helper=5), 0.5), Transition).event == "not_chosen"
+    assert one(h.handle(award(), 0.6), HelpAck).accepted is False
+    h2 = helper()
+    h2.handle(request(), 0.0)
+    assert h2.poll(2.9) == []
+    assert one(h2.poll(3.0), Transition).event == "offer_expired" and h2.state is State.NORMAL
+    assert one(h2.handle(award(), 3.5), HelpAck).accepted is False
+    assert h2.handle(request(), 3.6) == []                      # that request is settled for it
+
+
+def test_unknown_award_is_refused_even_in_other_states():
+    h = helper()
+    assert one(h.handle(award(req_id="9.z.9"), 0.0), HelpAck).accepted is False
+    h.handle(request(), 0.0)
+    assert one(h.handle(award(req_id="9.z.9"), 0.1), HelpAck).accepted is False
+    assert h.state is State.OFFERED
+
+
+# -- claims, conflicts, watches, restarts ---------------------------------------------------
+def test_lost_ack_resolved_by_helper_claims():
+    fsm = requester()
+    req, aw = to_awarding(fsm)
+    out = fsm.handle(Claims(2, ((7, 1),)), 11.2)
+    assert one(out, RemoveWork).reason == "handed_over" and fsm.state is State.NORMAL
+
+
+def test_conflict_higher_epoch_wins_then_higher_uav_id():
+    a = CollabFSM(1, [owned(epoch=3)], lambda r, n: None)
+    assert one(a.handle(Claims(2, ((7, 4),)), 0.0), RemoveWork).reason == "superseded" and 7 not in a.owned
+    b = CollabFSM(1, [owned(epoch=3)], lambda r, n: None)
+    assert b.handle(Claims(2, ((7, 2),)), 0.0) == []            # it loses, not us
+    c = CollabFSM(1, [owned(epoch=3)], lambda r, n: None)
+    assert of(c.handle(Claims(2, ((7, 3),)), 0.0), RemoveWork)   # tie: higher uav id keeps it
+    d = CollabFSM(3, [owned(epoch=3)], lambda r, n: None)
+    assert d.handle(Claims(2, ((7, 3),)), 0.0) == []
+    assert d.handle(Claims(3, ((7, 9),)), 0.0) == []            # our own claims echoed back
+
+
+def test_peer_closed_target_is_dropped():
+    fsm = requester()
+    assert one(fsm.handle(TargetDone(2, 7, 1, False), 1.0), RemoveWork).reason == "superseded"
+    fsm2 = requester()
+    at_risk(fsm2)
+    out = fsm2.handle(Claims(3, (), (7,)), 11.0)
+    assert one(out, RemoveWork) and fsm2.state is State.NORMAL
+
+
+def test_silent_helper_after_handover_is_reclaimed():
+    fsm = requester()
+    req, aw = to_awarding(fsm)
+    fsm.handle(HelpAck(req.req_id, 2, 1, 7, 1, True), 11.1)
+    fsm.handle(Claims(2, ((7, 1),)), 14.0)                       # alive and holding it
+    assert fsm.poll(18.9) == []
+    out = fsm.poll(19.1)
+    ins = one(out, InsertWork)
+    assert (ins.target, ins.epoch, ins.reason) == (7, 2, "reclaim") and fsm.owned[7].epoch == 2
+
+
+def test_watch_ends_when_done():
+    fsm = requester()
+    req, aw = to_awarding(fsm)
+    fsm.handle(HelpAck(req.req_id, 2, 1, 7, 1, True), 11.1)
+    fsm.handle(TargetDone(2, 7, 1, False), 12.0)
+    assert fsm.poll(100.0) == [] and 7 in fsm.closed
+
+
+def test_helper_restart_after_silent_acceptance_resolves_to_one_owner():
+    req_fsm = requester()
+    req, aw = to_awarding(req_fsm)
+    h = helper()
+    h.handle(req, 10.2)
+    h.handle(aw, 11.0)
+    h.handle(WorkInserted(req.req_id, True), 11.2)              # its ack is lost ...
+    h = CollabFSM(2, [owned(t=20, deadline=500.0), Owned(7, 1, POS, 100.0)], lambda r, n: None)   # ... restart
+    refusal = one(h.handle(aw, 11.5), HelpAck)                  # the retried award: it forgot
+    assert refusal.accepted is False
+    out = req_fsm.handle(refusal, 11.6)
+    assert req_fsm.owned[7].epoch == 2                          # above the awarded epoch
+    out = h.handle(req_fsm.claims(12.0), 12.0)
+    assert one(out, RemoveWork).reason == "superseded" and 7 not in h.owned
+
+
+def test_config_validation():
+    with pytest.raises(ValueError):
+        Config(policy="panic")
+    with pytest.raises(ValueError):
+        Config(offer_valid=6.0, award_timeout=5.0)

@@ -1,0 +1,452 @@
+"""The collaboration state machine of one UAV (paper Figs. 3 and 5), sans-IO and table-driven.
+
+Fed events and a clock - `handle(event, now)`, `poll(now)` - it returns what to do: bus messages
+to publish (swarmlink.collab_messages) and mission actions (InsertWork, RemoveWork) for the runtime.
+It knows nothing of Zenoh, MAVLink or threads; like h11's _state.py every (state, event) pair it
+accepts is a row of TRANSITIONS below, and any other pair raises CollabProtocolError.
+
+Roles. As a requester: on a Forecast whose predicted end of an owned target passes its deadline,
+ask for help with the remaining activities (REQUESTING), collect offers for `offer_window`, award
+the best (AWARDING) and resend the award until the helper answers; accepted -> drop the work and
+watch the helper until the target is done; refused or silent -> take the target back and retry a
+new round, up to `max_rounds`, then apply the policy (continue late, or skip and report). As a
+helper: offer only when the estimator (flight model + own deadlines) says the work fits in its
+slack (OFFERED), and on the award insert the work into its mission (ACCEPTING) and acknowledge
+only once the mission holds it.
+
+Exactly once rests on ownership epochs: each change of owner bumps the target's epoch (kept in the
+mission's slack metadata, so it survives restarts); agents publish their claims; when two agents
+claim a target the higher (epoch, uav id) keeps it and the other drops it. A helper answers a
+repeated award from memory (idempotent); a requester that gets no answer takes the target back at
+an epoch above the one it awarded, so a late or forgotten acceptance always loses.
+"""
+from __future__ import annotations
+
+from collections import OrderedDict
+from dataclasses import dataclass, replace
+from enum import Enum
+from typing import Callable, Iterable
+
+from swarmlink.collab_messages import (Claims, HelpAck, HelpAward, HelpOffer, HelpRequest, TargetDone,
+                                       TargetSkipped, Transition)
+from swarmlink.slackmeta import ALL_ACTIVITIES
+
+Vec3 = tuple[float, float, float]
+
+
+class State(str, Enum):
+    NORMAL = "normal"            # flying its own schedule
+    REQUESTING = "requesting"    # at risk: help requested, collecting offers
+    AWARDING = "awarding"        # awarded one helper, waiting for its acknowledgement
+    OFFERED = "offered"          # offered help to a peer, waiting for the award
+    ACCEPTING = "accepting"      # awarded: inserting the work into its own mission
+
+
+class CollabProtocolError(Exception):
+    """An event that is not allowed in the current state (a caller bug, like h11's LocalProtocolError)."""
+
+
+@dataclass(frozen=True)
+class Config:
+    offer_window: float = 1.0     # s a requester collects offers
+    offer_valid: float = 3.0      # s an offer binds its helper (must be < award_timeout)
+    award_retry: float = 0.25     # s between award resends
+    award_timeout: float = 5.0    # s without an answer before the requester takes the target back
+    insert_timeout: float = 20.0  # s a helper waits for its mission upload
+    peer_dead_after: float = 5.0  # s without claims from the owner of a handed-over target
+    max_rounds: int = 3           # request rounds per target before the policy applies
+    risk_margin: float = 0.0      # s a predicted end may pass a deadline before it is "at risk"
+    policy: str = "continue"      # with no help: continue (late) | skip (leave it, report)
+    collaborate: bool = True      # False (--no-collab): never ask for help
+
+    def __post_init__(self) -> None:
+        if self.policy not in ("continue", "skip"):
+            raise ValueError(f"policy must be 'continue' or 'skip', got {self.policy!r}")
+        if not self.offer_valid < self.award_timeout:
+            raise ValueError("offer_valid must be shorter than award_timeout")
+
+
+@dataclass(frozen=True)
+class Owned:
+    target: int
+    epoch: int
+    position: Vec3
+    deadline: float
+    activities: int = ALL_ACTIVITIES
+
+
+@dataclass(frozen=True)
+class Quote:
+    """The estimator's answer: when this UAV would finish the work, and how much longer its route gets."""
+    finish: float
+    detour: float
+
+
+# Local events (from the runtime)
+@dataclass(frozen=True)
+class Forecast:
+    """Predicted end of every owned target still to do: (target, predicted end, activities done)."""
+    ends: tuple[tuple[int, float, int], ...]
+
+
+@dataclass(frozen=True)
+class WorkInserted:
+    req_id: str
+    ok: bool
+
+
+@dataclass(frozen=True)
+class WorkFinished:
+    target: int
+
+
+# Actions (for the runtime)
+@dataclass(frozen=True)
+class InsertWork:
+    """Put (or keep, at this epoch) the target in the mission. reason: award | reclaim."""
+    target: int
+    epoch: int
+    position: Vec3
+    deadline: float
+    activities: int
+    reason: str
+    req_id: str = ""
+
+
+@dataclass(frozen=True)
+class RemoveWork:
+    """Take the target (these activities) out of the mission. reason: handed_over | skipped | superseded | closed."""
+    target: int
+    activities: int
+    reason: str
+
+
+Estimator = Callable[[HelpRequest, float], "Quote | None"]
+
+N, RQ, AW, OF, AC = State.NORMAL, State.REQUESTING, State.AWARDING, State.OFFERED, State.ACCEPTING
+_ALL = tuple(State)
+
+# (state, event type) -> handler name. Rows for bus messages exist in every state (a lossy bus
+# delivers stale and duplicated messages anywhere); local events only where they make sense.
+TRANSITIONS: dict[tuple[State, type], str] = {
+    **{(s, Claims): "_on_claims" for s in _ALL},
+    **{(s, TargetDone): "_on_closed" for s in _ALL},
+    **{(s, TargetSkipped): "_on_closed" for s in _ALL},
+    **{(s, WorkFinished): "_on_finished" for s in _ALL},
+    **{(s, Forecast): "_on_forecast" for s in _ALL},            # acts only in NORMAL
+    **{(s, HelpAck): "_ignore" for s in _ALL if s is not AW},
+    **{(s, HelpOffer): "_ignore" for s in _ALL if s is not RQ},
+    **{(s, HelpRequest): "_ignore" for s in _ALL if s not in (N, OF)},
+    **{(s, HelpAward): "_award_from_memory" for s in (N, RQ, AW, AC)},
+    (N, HelpRequest): "_consider_request",      # normal -> offered (if it fits the slack)
+    (OF, HelpRequest): "_repeat_offer",         # a duplicate request: the offer may have been lost
+    (RQ, HelpOffer): "_collect_offer",
+    (AW, HelpAck): "_on_ack",                   # awarding -> normal (handed over) | new round | policy
+    (OF, HelpAward): "_on_award",               # offered -> accepting | normal (went to another)
+    (AC, WorkInserted): "_on_inserted",         # accepting -> normal (owner, acked) | normal (refused)
+}
+# state -> handler run by poll() for its timer
+TIMERS: dict[State, str] = {RQ: "_offers_closed", AW: "_award_timer", OF: "_offer_expired",
+                            AC: "_insert_expired"}
+
+
+@dataclass
+class _Watch:                # a target handed over: followed until it is closed
+    helper: int
+    epoch: int
+    owned: Owned
+    confirmed: float
+
+
+class CollabFSM:
+    def __init__(self, uav: int, owned: Iterable[Owned], estimator: Estimator, config: Config = Config(),
+                 boot: str = "0"):
+        self.uav, self.cfg, self.estimator, self.boot = uav, config, estimator, boot
+        self.state = N
+        self.owned: dict[int, Owned] = {o.target: o for o in owned}
+        self.closed: set[int] = set()        # done or skipped, by anyone
+        self.late: set[int] = set()          # policy "continue" applied: no more requests for these
+        self.forecast: dict[int, tuple[float, int]] = {}
+        self.requests = self.granted = 0     # counters for reports
+        self._n = 0
+        self._peers: dict[int, float] = {}
+        self._watch: dict[int, _Watch] = {}
+        self._decisions: OrderedDict[str, HelpAck] = OrderedDict()   # helper's answers, for retries
+        # conversation of the current state
+        self._req: HelpRequest | None = None
+        self._offers: dict[int, HelpOffer] = {}
+        self._award: HelpAward | None = None
+        self._offer: HelpOffer | None = None
+        self._timer = 0.0        # when the state's timer fires
+        self._until = 0.0        # AWARDING: give up at
+        self._out: list = []
+
+    # -- public API --------------------------------------------------------------------------
+    def handle(self, event, now: float) -> list:
+        name = TRANSITIONS.get((self.state, type(event)))
+        if name is None:
+            raise CollabProtocolError(f"uav {self.uav}: {type(event).__name__} not allowed in state {self.state.value}")
+        self._out = []
+        getattr(self, name)(event, now)
+        return self._flush()
+
+    def poll(self, now: float) -> list:
+        self._out = []
+        name = TIMERS.get(self.state)
+        if name is not None and now >= self._timer:
+            getattr(self, name)(now)
+        for t, w in list(self._watch.items()):
+            if now - w.confirmed > self.cfg.peer_dead_after:
+                del self._watch[t]
+                self._take(replace(w.owned, epoch=w.epoch + 1), "reclaim", now, f"helper {w.helper} silent")
+        return self._flush()
+
+    def claims(self, now: float) -> Claims:
+        return Claims(uav=self.uav, owned=tuple(sorted((t, o.epoch) for t, o in self.owned.items())),
+                      closed=tuple(sorted(self.closed)), time=now)
+
+    # -- helpers -----------------------------------------------------------------------------
+    def _flush(self) -> list:
+        out, self._out = self._out, []
+        return out
+
+    def _goto(self, dest: State, event: str, now: float, target: int = 0, req: str = "", note: str = "") -> None:
+        self._out.append(Transition(uav=self.uav, source=self.state.value, dest=dest.value, event=event,
+                                    target=target, req_id=req, note=note, time=now))
+        self.state = dest
+
+    def _take(self, o: Owned, reason: str, now: float, note: str = "") -> None:
+        self.owned[o.target] = o
+        self._out.append(InsertWork(o.target, o.epoch, o.position, o.deadline, o.activities, reason))
+        self._out.append(Transition(uav=self.uav, source=self.state.value, dest=self.state.value, event=reason,
+                                    target=o.target, note=note, time=now))
+
+    def _drop(self, t: int, reason: str) -> None:
+        o = self.owned.pop(t, None)
+        if o is not None:
+            self._out.append(RemoveWork(t, o.activities, reason))
+
+    def _remember(self, ack: HelpAck) -> None:
+        self._decisions[ack.req_id] = ack
+        while len(self._decisions) > 512:
+            self._decisions.popitem(last=False)
+
+    def _ignore(self, ev, now: float) -> None:
+        pass
+
+    # -- any state ---------------------------------------------------------------------------
+    def _on_claims(self, c: Claims, now: float) -> None:
+        if c.uav == self.uav:
+            return
+        self._peers[c.uav] = now
+        claimed = dict(c.owned)
+        if self.state is AW and c.uav == self._award.helper and claimed.get(self._award.target, -1) >= self._award.epoch:
+            self._handed_over(now, "claims")
+        for t in c.closed:
+            self._closed_by_peer(t, now)
+        for t, e in claimed.items():
+            mine = self.owned.get(t)
+            if mine is not None and (e, c.uav) > (mine.epoch, self.uav):
+                self._lose(t, now, f"uav {c.uav} holds epoch {e}")
+            w = self._watch.get(t)
+            if w is not None and (c.uav == w.helper or e > w.epoch):
+                if c.uav == w.helper:
+                    w.confirmed = now
+                else:
+                    del self._watch[t]      # handed on again: the new requester watches it
+
+    def _on_closed(self, m, now: float) -> None:
+        if m.uav != self.uav:
+            self._closed_by_peer(m.target, now)
+
+    def _closed_by_peer(self, t: int, now: float) -> None:
+        self.closed.add(t)
+        self._watch.pop(t, None)
+        if t in self.owned:
+            self._lose(t, now, "closed by a peer")
+
+    def _lose(self, t: int, now: float, note: str) -> None:
+        """Another agent owns (or closed) this target: drop it and any conversation about it."""
+        self._drop(t, "superseded")
+        if self.state in (RQ, AW) and self._req is not None and self._req.target == t:
+            self._goto(N, "superseded", now, t, self._req.req_id, note)
+            self._req = self._award = None
+
+    def _on_finished(self, ev: WorkFinished, now: float) -> None:
+        o = self.owned.pop(ev.target, None)
+        if o is None:
+            return
+        self.closed.add(ev.target)
+        self._out.append(TargetDone(uav=self.uav, target=ev.target, epoch=o.epoch, late=now > o.deadline, time=now))
+        if self.state in (RQ, AW) and self._req is not None and self._req.target == ev.target:
+            self._goto(N, "finished", now, ev.target, self._req.req_id)
+            self._req = self._award = None
+
+    def _on_forecast(self, f: Forecast, now: float) -> None:
+        self.forecast = {t: (end, done) for t, end, done in f.ends}
+        if self.state is not N or not self.cfg.collaborate:
+            return
+        for t, end, done in f.ends:
+            o = self.owned.get(t)
+            if o is None or t in self.late or t in self.closed or end <= o.deadline + self.cfg.risk_margin:
+                continue
+            remaining = o.activities & ~done
+            if remaining:
+                self._request(o, remaining, 1, now)
+                return
+
+    # -- requester ---------------------------------------------------------------------------
+    def _request(self, o: Owned, activities: int, rnd: int, now: float) -> None:
+        self._n += 1
+        self.requests += 1
+        self._req = HelpRequest(req_id=f"{self.uav}.{self.boot}.{self._n}", requester=self.uav, target=o.target,
+                                activities=activities, position=o.position, deadline=o.deadline, epoch=o.epoch,
+                                round=rnd, time=now)
+        self._offers = {}
+        self._timer = now + self.cfg.offer_window
+        self._goto(RQ, "at_risk" if rnd == 1 else "retry", now, o.target, self._req.req_id,
+                   f"predicted end {self.forecast.get(o.target, (0,))[0]:.1f} > deadline {o.deadline:.1f}")
+        self._out.append(self._req)
+
+    def _collect_offer(self, m: HelpOffer, now: float) -> None:
+        if m.req_id == self._req.req_id and m.requester == self.uav:
+            self._offers[m.helper] = m
+
+    def _offers_closed(self, now: float) -> None:
+        r = self._req
+        o = self.owned.get(r.target)
+        if o is None:                               # finished or superseded meanwhile
+            self._goto(N, "gone", now, r.target, r.req_id)
+            return
+        if not self._offers:
+            self._next_round(now, "no_offer")
+            return
+        best = min(self._offers.values(), key=lambda m: (m.finish, m.detour, m.helper))
+        self._award = HelpAward(req_id=r.req_id, requester=self.uav, helper=best.helper, target=r.target,
+                                epoch=o.epoch + 1, activities=r.activities, position=r.position,
+                                deadline=r.deadline, time=now)
+        self._timer, self._until = now + self.cfg.award_retry, now + self.cfg.award_timeout
+        self._goto(AW, "award", now, r.target, r.req_id, f"helper {best.helper} of {len(self._offers)} offers")
+        self._out.append(self._award)
+
+    def _award_timer(self, now: float) -> None:
+        if now >= self._until:
+            self._take_back(now, "award_timeout")
+            return
+        self._timer = now + self.cfg.award_retry
+        self._out.append(replace(self._award, time=now))
+
+    def _on_ack(self, m: HelpAck, now: float) -> None:
+        a = self._award
+        if m.req_id != a.req_id or m.helper != a.helper or m.requester != self.uav:
+            return
+        if m.accepted:
+            self._handed_over(now, "ack")
+        else:
+            self._take_back(now, "refused")
+
+    def _handed_over(self, now: float, how: str) -> None:
+        a = self._award
+        o = self.owned.get(a.target)
+        self.granted += 1
+        self._watch[a.target] = _Watch(a.helper, a.epoch, replace(o, activities=a.activities) if o else
+                                       Owned(a.target, a.epoch, a.position, a.deadline, a.activities), now)
+        self._drop(a.target, "handed_over")
+        self._goto(N, "handed_over", now, a.target, a.req_id, f"to uav {a.helper} ({how})")
+        self._req = self._award = None
+
+    def _take_back(self, now: float, why: str) -> None:
+        """No (certain) acceptance: own the target again above the awarded epoch, then retry or give up."""
+        a = self._award
+        o = self.owned.get(a.target)
+        if o is not None:
+            self._take(replace(o, epoch=a.epoch + 1), "reclaim", now, why)
+        self._award = None
+        self._next_round(now, why)
+
+    def _next_round(self, now: float, why: str) -> None:
+        r = self._req
+        o = self.owned.get(r.target)
+        if o is not None and r.round < self.cfg.max_rounds:
+            self._request(o, r.activities, r.round + 1, now)
+            return
+        self._req = None
+        if o is None:
+            self._goto(N, why, now, r.target, r.req_id)
+        elif self.cfg.policy == "skip":
+            self._drop(r.target, "skipped")
+            self.closed.add(r.target)
+            self._out.append(TargetSkipped(uav=self.uav, target=r.target, epoch=o.epoch, reason=why, time=now))
+            self._goto(N, "skip", now, r.target, r.req_id, why)
+        else:
+            self.late.add(r.target)
+            self._goto(N, "continue_late", now, r.target, r.req_id, why)
+
+    # -- helper ------------------------------------------------------------------------------
+    def _consider_request(self, m: HelpRequest, now: float) -> None:
+        if m.requester == self.uav or m.target in self.owned or m.target in self.closed or m.req_id in self._decisions:
+            return
+        q = self.estimator(m, now)
+        if q is None or q.finish > m.deadline:
+            return
+        self._req = m
+        self._offer = HelpOffer(req_id=m.req_id, helper=self.uav, requester=m.requester, target=m.target,
+                                finish=q.finish, detour=q.detour, valid_for=self.cfg.offer_valid, time=now)
+        self._timer = now + self.cfg.offer_valid
+        self._goto(OF, "offer", now, m.target, m.req_id, f"finish {q.finish:.1f}, detour {q.detour:.1f}")
+        self._out.append(self._offer)
+
+    def _repeat_offer(self, m: HelpRequest, now: float) -> None:
+        if m.req_id == self._offer.req_id:
+            self._out.append(replace(self._offer, time=now))
+
+    def _on_award(self, m: HelpAward, now: float) -> None:
+        if m.req_id != self._offer.req_id:
+            self._award_from_memory(m, now)
+            return
+        if m.helper != self.uav:                  # went to another helper: this offer is void
+            self._remember(HelpAck(m.req_id, self.uav, m.requester, m.target, m.epoch, False, now))
+            self._goto(N, "not_chosen", now, m.target, m.req_id)
+            return
+        self._award = m
+        self._timer = now + self.cfg.insert_timeout
+        self._goto(AC, "awarded", now, m.target, m.req_id)
+        self._out.append(InsertWork(m.target, m.epoch, m.position, m.deadline, m.activities, "award", m.req_id))
+
+    def _award_from_memory(self, m: HelpAward, now: float) -> None:
+        if m.helper != self.uav:
+            return
+        if self.state is AC and self._award is not None and m.req_id == self._award.req_id:
+            return                                  # still inserting: the ack follows
+        ack = self._decisions.get(m.req_id)
+        if ack is None:                             # never offered, offer expired, or forgotten by a restart
+            ack = HelpAck(m.req_id, self.uav, m.requester, m.target, m.epoch, False, now)
+            self._remember(ack)
+        self._out.append(replace(ack, time=now))
+
+    def _on_inserted(self, m: WorkInserted, now: float) -> None:
+        a = self._award
+        if m.req_id != a.req_id:
+            raise CollabProtocolError(f"uav {self.uav}: WorkInserted for {m.req_id}, inserting {a.req_id}")
+        self._finish_accept(now, m.ok, "inserted" if m.ok else "insert_failed")
+
+    def _finish_accept(self, now: float, ok: bool, why: str) -> None:
+        a = self._award
+        if ok:
+            self.owned[a.target] = Owned(a.target, a.epoch, a.position, a.deadline, a.activities)
+        else:
+            self._out.append(RemoveWork(a.target, a.activities, "insert_failed"))
+        ack = HelpAck(a.req_id, self.uav, a.requester, a.target, a.epoch, ok, now)
+        self._remember(ack)
+        self._out.append(ack)
+        self._goto(N, why, now, a.target, a.req_id)
+        self._award = self._req = self._offer = None
+
+    def _offer_expired(self, now: float) -> None:
+        o = self._offer
+        self._remember(HelpAck(o.req_id, self.uav, o.requester, o.target, -1, False, now))
+        self._goto(N, "offer_expired", now, o.target, o.req_id)
+        self._req = self._offer = None
+
+    def _insert_expired(self, now: float) -> None:
+        self._finish_accept(now, False, "insert_timeout")
