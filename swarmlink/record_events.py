@@ -1,0 +1,150 @@
+"""The recorder's event vocabulary: every event kind, its fields and its JSON Schema, in one table.
+
+Why a closed set: `swarm replay --json` must compute `swarm run --json` from the recording alone,
+so the events it counts are a contract. Each event is written to the MCAP channel `/events/<kind>`
+(message_encoding json, schema `swarm.event.<kind>`) and mirrored as a `foxglove.Log` line on `/log`.
+`time` is mission time in seconds (0 = mission start); the record's log_time is the wall clock.
+
+Field kinds: "int", "num", "str", "bool", "obj", "list", "int?" / "num?" / ... (nullable).
+Fields marked optional may be omitted; others are required; unknown fields are rejected.
+"""
+from __future__ import annotations
+
+import math
+from typing import Any
+
+# kind -> (description, {field: (kind, required)})
+EVENTS: dict[str, tuple[str, dict[str, tuple[str, bool]]]] = {
+    "plan": ("the plan the ground station flies (as `swarm plan --json`)",
+             {"time": ("num", True), "plan": ("obj", True)}),
+    "mission_uploaded": ("a UAV's mission was uploaded and acknowledged",
+                         {"time": ("num", True), "uav": ("int", True), "items": ("int", True)}),
+    "target_start": ("a UAV arrived at a target and starts its first remaining activity",
+                     {"time": ("num", True), "uav": ("int", True), "target": ("int", True)}),
+    "activity": ("one activity (fly, detect, handle, assess) of a UAV on a target ended",
+                 {"time": ("num", True), "uav": ("int", True), "target": ("int", True),
+                  "activity": ("str", True), "start": ("num", True), "end": ("num", True)}),
+    "target_done": ("a target's assess ended; late = after its deadline; owner = the planned UAV",
+                    {"time": ("num", True), "uav": ("int", True), "target": ("int", True),
+                     "deadline": ("num", True), "late": ("bool", True), "owner": ("int?", False)}),
+    "collab_request": ("a UAV at risk asked for help",
+                       {"time": ("num", True), "request_id": ("str", True), "uav": ("int", True),
+                        "target": ("int", True), "deadline": ("num", False),
+                        "predicted_end": ("num", False), "activities": ("list", False)}),
+    "collab_offer": ("a peer offered to help",
+                     {"time": ("num", True), "request_id": ("str", True), "uav": ("int", True),
+                      "target": ("int", True), "finish": ("num", False)}),
+    "collab_granted": ("a request was awarded to a helper who acknowledged it",
+                       {"time": ("num", True), "request_id": ("str", True), "uav": ("int", True),
+                        "helper": ("int", True), "target": ("int", True)}),
+    "collab_failed": ("a request got no usable offer; policy = continue_late | skip",
+                      {"time": ("num", True), "request_id": ("str", True), "uav": ("int", True),
+                       "target": ("int", True), "policy": ("str", False)}),
+    "fsm": ("a collaboration FSM transition (for `swarm replay --check`)",
+            {"time": ("num", True), "uav": ("int", True), "state_from": ("str", True),
+             "state_to": ("str", True), "trigger": ("str", True), "detail": ("obj", False)}),
+    "link": ("a MAVLink link changed state: up | lost | regained",
+             {"time": ("num", True), "uav": ("int", True), "state": ("str", True)}),
+    "log": ("a free-text line for humans",
+            {"time": ("num", True), "level": ("str", True), "text": ("str", True)}),
+    "run_summary": ("written once at the end of a run by the fleet runtime",
+                    {"time": ("num", True), "sim_time_s": ("num", True), "wall_time_s": ("num", True)}),
+}
+
+LOG_LEVELS = {"debug": 1, "info": 2, "warning": 3, "error": 4, "fatal": 5}
+
+
+class EventError(ValueError):
+    """An event that does not match its schema: a bug in the caller, named precisely."""
+
+
+def _ok(kind: str, v: Any) -> bool:
+    if kind.endswith("?"):
+        return v is None or _ok(kind[:-1], v)
+    if kind == "int":
+        return isinstance(v, int) and not isinstance(v, bool)
+    if kind == "num":
+        return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+    if kind == "str":
+        return isinstance(v, str)
+    if kind == "bool":
+        return isinstance(v, bool)
+    if kind == "obj":
+        return isinstance(v, dict)
+    if kind == "list":
+        return isinstance(v, (list, tuple))
+    raise AssertionError(kind)
+
+
+def validate(kind: str, fields: dict[str, Any]) -> dict[str, Any]:
+    """The event as a JSON-ready dict with "kind" first; raises EventError naming the problem."""
+    if kind not in EVENTS:
+        raise EventError(f"unknown event kind {kind!r} (known: {', '.join(EVENTS)})")
+    spec = EVENTS[kind][1]
+    extra = set(fields) - set(spec)
+    if extra:
+        raise EventError(f"event {kind!r}: unknown field(s) {sorted(extra)} (allowed: {', '.join(spec)})")
+    out: dict[str, Any] = {"kind": kind}
+    for name, (fk, required) in spec.items():
+        if name not in fields:
+            if required:
+                raise EventError(f"event {kind!r}: missing field {name!r}")
+            continue
+        v = fields[name]
+        if not _ok(fk, v):
+            raise EventError(f"event {kind!r}: field {name!r} must be {fk}, got {v!r}")
+        out[name] = list(v) if isinstance(v, tuple) else v
+    return out
+
+
+def json_schema(kind: str) -> dict[str, Any]:
+    desc, spec = EVENTS[kind]
+    js = {"int": {"type": "integer"}, "num": {"type": "number"}, "str": {"type": "string"},
+          "bool": {"type": "boolean"}, "obj": {"type": "object"}, "list": {"type": "array"}}
+    props: dict[str, Any] = {"kind": {"const": kind}}
+    for name, (fk, _) in spec.items():
+        s = dict(js[fk.rstrip("?")])
+        if fk.endswith("?"):
+            s = {"anyOf": [s, {"type": "null"}]}
+        props[name] = s
+    return {"$schema": "https://json-schema.org/draft/2020-12/schema", "title": f"swarm.event.{kind}",
+            "description": desc, "type": "object", "properties": props, "additionalProperties": False,
+            "required": ["kind"] + [n for n, (_, r) in spec.items() if r]}
+
+
+def log_line(ev: dict[str, Any]) -> tuple[int, str]:
+    """(foxglove.Log level, one human line) for an event."""
+    kind = ev["kind"]
+    if kind == "log":
+        return LOG_LEVELS.get(ev["level"], 2), ev["text"]
+    level = 3 if (kind == "target_done" and ev.get("late")) or kind == "collab_failed" else 2
+    if kind == "plan":
+        return level, f"t={ev['time']:.1f}s plan"
+    rest = " ".join(f"{k}={v}" for k, v in ev.items() if k not in ("kind", "time", "plan", "detail"))
+    return level, f"t={ev['time']:.1f}s {kind} {rest}"
+
+
+# Foxglove well-known schemas (JSON Schema flavour), as Foxglove Studio documents them.
+_TIME = {"type": "object", "properties": {"sec": {"type": "integer", "minimum": 0},
+                                          "nsec": {"type": "integer", "minimum": 0}}}
+FOXGLOVE_LOCATION_FIX = {
+    "title": "foxglove.LocationFix", "type": "object",
+    "properties": {
+        "timestamp": _TIME, "frame_id": {"type": "string"},
+        "latitude": {"type": "number"}, "longitude": {"type": "number"}, "altitude": {"type": "number"},
+        "position_covariance": {"type": "array", "items": {"type": "number"}, "minItems": 9, "maxItems": 9},
+        "position_covariance_type": {"type": "integer", "enum": [0, 1, 2, 3]},
+    },
+}
+FOXGLOVE_LOG = {
+    "title": "foxglove.Log", "type": "object",
+    "properties": {
+        "timestamp": _TIME, "level": {"type": "integer", "enum": [0, 1, 2, 3, 4, 5]},
+        "message": {"type": "string"}, "name": {"type": "string"}, "file": {"type": "string"},
+        "line": {"type": "integer", "minimum": 0},
+    },
+}
+
+
+def foxglove_time(time_ns: int) -> dict[str, int]:
+    return {"sec": time_ns // 1_000_000_000, "nsec": time_ns % 1_000_000_000}
