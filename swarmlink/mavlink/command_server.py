@@ -84,6 +84,10 @@ class CommandServer:
         return [o.request for o in self._open.values()]
 
     # ---- sans-IO entry points ---------------------------------------------------------------------
+    def poll(self, now: float) -> list:
+        """Nothing is time-driven on the vehicle side (long commands report through progress/finish)."""
+        return []
+
     def handle(self, msg, now: float) -> list:
         kind = msg.get_type()
         if kind not in ("COMMAND_LONG", "COMMAND_INT", "COMMAND_CANCEL"):

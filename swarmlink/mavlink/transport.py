@@ -1,0 +1,111 @@
+"""Transports: thin adapters over pymavlink connection strings, and a driver that pumps sans-IO machines.
+
+    conn = Connection("udpout:127.0.0.1:14561", sysid=255, compid=190)   # udpin:, udpout:, tcp:, tcpin:,
+    conn.send(msg); conn.receive(wait=0.01) -> list[msg]; conn.bad_data; conn.close()   # serial device
+    drv = Driver(conn, [link, mission_client, command_client])           # anything with handle/poll
+    drv.run_until(lambda: op.done, timeout=30)  # poll machines, send what they return, feed replies
+
+Why so thin: pymavlink's mavutil mixes transport, parsing and state; we use it only to open the
+connection string and for its codec (every byte goes through pymavlink), and keep protocol state in the
+sans-IO machines.  Malformed frames (BAD_DATA: bad CRC, bad or missing signature, garbage) are counted
+in `bad_data` and dropped; unknown message ids likewise.  The clock is injectable (`clock=`).
+"""
+from __future__ import annotations
+
+import os
+import time
+from typing import Callable, Iterable
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink import mavutil  # noqa: E402
+
+
+class TransportError(Exception):
+    """The connection string could not be opened (bad syntax, port in use, device missing)."""
+
+
+class Connection:
+    def __init__(self, address: str, sysid: int = 255, compid: int = 190, *, signing_key: bytes | None = None):
+        self.address = address
+        try:
+            self.conn = mavutil.mavlink_connection(address, source_system=sysid, source_component=compid,
+                                                   autoreconnect=True, dialect="ardupilotmega")
+        except (OSError, ValueError, IndexError) as e:
+            raise TransportError(f"cannot open {address!r}: {e}") from e
+        self.conn.mav.robust_parsing = True
+        if signing_key is not None:
+            self.conn.setup_signing(signing_key, sign_outgoing=True)
+        self.bad_data = 0
+        self.sent = 0
+        self.received = 0
+
+    def send(self, msg) -> None:
+        self.conn.mav.send(msg)
+        self.sent += 1
+
+    def receive(self, wait: float = 0.0) -> list:
+        """Every message already buffered; if none, wait up to `wait` seconds for one datagram's worth."""
+        out = self._drain()
+        if not out and wait > 0:
+            self.conn.select(wait)
+            out = self._drain()
+        return out
+
+    def _drain(self) -> list:
+        out = []
+        while True:
+            try:
+                m = self.conn.recv_msg()
+            except (OSError, ValueError) as e:  # a closed socket, a device that went away, garbage
+                if isinstance(e, OSError) and not out:
+                    raise TransportError(f"{self.address}: {e}") from e
+                self.bad_data += 1
+                break
+            if m is None:
+                return out
+            if m.get_type() in ("BAD_DATA", "UNKNOWN") or m.get_msgId() < 0:
+                self.bad_data += 1
+                continue
+            self.received += 1
+            out.append(m)
+        return out
+
+    def close(self) -> None:
+        try:
+            self.conn.close()
+        except OSError:
+            pass
+
+
+class Driver:
+    """Pumps sans-IO machines (objects with handle(msg, now) and poll(now) returning messages to send)."""
+
+    def __init__(self, conn: Connection, machines: Iterable, clock: Callable[[], float] = time.monotonic,
+                 on_message: Callable | None = None):
+        self.conn, self.machines, self.clock, self.on_message = conn, list(machines), clock, on_message
+
+    def add(self, machine) -> None:
+        self.machines.append(machine)
+
+    def _send(self, msgs) -> None:
+        for m in msgs:
+            self.conn.send(m)
+
+    def step(self, wait: float = 0.005) -> None:
+        now = self.clock()
+        for mach in self.machines:
+            self._send(mach.poll(now))
+        for msg in self.conn.receive(wait):
+            now = self.clock()
+            if self.on_message:
+                self.on_message(msg)
+            for mach in self.machines:
+                self._send(mach.handle(msg, now))
+
+    def run_until(self, done: Callable[[], bool], timeout: float, wait: float = 0.005) -> bool:
+        end = self.clock() + timeout
+        while not done():
+            if self.clock() >= end:
+                return False
+            self.step(wait)
+        return True
