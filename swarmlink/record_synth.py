@@ -123,7 +123,7 @@ def synth_run(path: str, spec: SynthSpec = SynthSpec(), **recorder_kw: Any) -> S
             m.signing.secret_key, m.signing.sign_outgoing, m.signing.link_id, m.signing.timestamp = \
                 SIGNING_KEY, True, 1, 1
         mavs[u] = m
-    gcs = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+    gcs_links = {u: mavlink.MAVLink(None, srcSystem=255, srcComponent=190) for u in routes}   # one per link
 
     def ns(t: float) -> int:
         return T0_NS + int(round(t * 1e9))
@@ -183,11 +183,13 @@ def synth_run(path: str, spec: SynthSpec = SynthSpec(), **recorder_kw: Any) -> S
                 send(mavs[u], mavs[u].heartbeat_encode(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA,
                                                        mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 3,
                                                        mavlink.MAV_STATE_ACTIVE), link, "rx", t + 0.001)
+                gcs = gcs_links[u]
                 send(gcs, gcs.heartbeat_encode(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0),
                      link, "tx", t + 0.002)
                 st = M.UavState(uav=u, time=t, position=tuple(round(c, 3) for c in p), mode="normal", seq=k)
                 rec.zenoh(bus_keys.uav_state("synth", u), M.encode(st), time_ns=ns(t + 0.003))
         if k == 3 and spec.signed:   # a SETUP_SIGNING the recorder must refuse to log
+            gcs = gcs_links[1]
             send(gcs, gcs.setup_signing_encode(1, 1, SIGNING_KEY, 1), "uav1", "tx", t + 0.004)
     while ei < len(events):
         te, kind, fields = events[ei]

@@ -1,0 +1,276 @@
+"""What a recording says about its run, computed from the MCAP file alone.
+
+`load(path)` reads the file once (damaged files included: see `Replay.recording.error`) and keeps
+the run tally (the same RunTally `swarm run` prints from), link statistics per MAVLink channel and,
+if asked, the flown tracks. `run_json` is `swarm run --json`'s object; `report` the human summary;
+`plot` the tracks against the plan and a Gantt chart of planned versus actual work.
+"""
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass, field
+from typing import Any
+
+from swarmlink import record_events
+from swarmlink.record_reader import Recording, iter_messages
+from swarmlink.record_summary import RunTally
+
+
+@dataclass
+class LinkStats:
+    """One MAVLink channel (link, direction): frames, bytes, and frames lost by sequence gaps."""
+    link: str
+    direction: str
+    frames: int = 0
+    bytes: int = 0
+    lost: int = 0
+    first_ns: int = 0
+    last_ns: int = 0
+    sources: set[tuple[int, int]] = field(default_factory=set)    # (sysid, compid) seen
+    _last_seq: dict[tuple[int, int], int] = field(default_factory=dict, repr=False)
+
+    def add(self, data: bytes, t: int) -> None:
+        if not self.frames:
+            self.first_ns = t
+        self.frames += 1
+        self.bytes += len(data)
+        self.last_ns = max(self.last_ns, t)
+        if len(data) < 8:
+            return
+        if data[0] == 0xFD:
+            seq, src = data[4], (data[5], data[6])
+        elif data[0] == 0xFE:
+            seq, src = data[2], (data[3], data[4])
+        else:
+            return
+        last = self._last_seq.get(src)
+        if last is None:
+            self.sources.add(src)
+        else:
+            self.lost += (seq - last - 1) & 0xFF
+        self._last_seq[src] = seq
+
+    @property
+    def loss_fraction(self) -> float:
+        return self.lost / (self.frames + self.lost) if self.frames + self.lost else 0.0
+
+
+@dataclass
+class Replay:
+    recording: Recording
+    tally: RunTally
+    links: dict[tuple[str, str], LinkStats]
+    tracks: dict[int, list[tuple[int, float, float, float]]]    # uav -> [(log_time ns, lat, lon, alt)]
+    bad_events: int = 0
+    bus_samples: int = 0
+
+
+def load(path: str, tracks: bool = False) -> Replay:
+    """Read a recording once. Raises RecordingError if it is not MCAP, OSError if unreadable."""
+    rec = Recording(path)
+    tally = RunTally()
+    links: dict[tuple[str, str], LinkStats] = {}
+    trk: dict[int, list[tuple[int, float, float, float]]] = {}
+    handlers: dict[int, Any] = {}       # channel id -> handler, decided once per channel
+    bad = 0
+    bus = 0
+
+    def handler_for(ch: Any) -> Any:
+        nonlocal bus
+        topic = ch.topic
+        if ch.message_encoding == "mavlink":
+            st = links.setdefault((ch.metadata.get("link", topic), ch.metadata.get("direction", "?")),
+                                  LinkStats(ch.metadata.get("link", topic), ch.metadata.get("direction", "?")))
+            return lambda m: st.add(m.data, m.log_time)
+        if topic.startswith("/events/"):
+            kind = topic[len("/events/"):]
+
+            def ev(m: Any) -> None:
+                nonlocal bad
+                try:
+                    d = json.loads(m.data)
+                    d.pop("kind", None)
+                    tally.add(record_events.validate(kind, d))
+                except (ValueError, TypeError, AttributeError):
+                    bad += 1
+            return ev
+        if tracks and topic.startswith("/uav/") and topic.endswith("/location"):
+            try:
+                uav = int(topic.split("/")[2])
+            except ValueError:
+                return None
+            lst = trk.setdefault(uav, [])
+
+            def fix(m: Any) -> None:
+                try:
+                    d = json.loads(m.data)
+                    lst.append((m.log_time, float(d["latitude"]), float(d["longitude"]), float(d["altitude"])))
+                except (ValueError, KeyError, TypeError):
+                    pass
+            return fix
+        if not topic.startswith("/"):
+            def sample(m: Any) -> None:
+                nonlocal bus
+                bus += 1
+            return sample
+        return None
+
+    for ch, m in iter_messages(path, rec):
+        h = handlers.get(ch.id, 0)
+        if h == 0:
+            h = handlers[ch.id] = handler_for(ch)
+        if h is not None:
+            h(m)
+    run = rec.run_info()
+    tally.scenario = str(run.get("scenario", ""))
+    tally.vehicles, tally.targets = _counts(rec, run)
+    for lst in trk.values():
+        lst.sort()
+    return Replay(rec, tally, links, trk, bad, bus)
+
+
+def _counts(rec: Recording, run: dict[str, Any]) -> tuple[int, int]:
+    if isinstance(run.get("vehicles"), int) and isinstance(run.get("targets"), int):
+        return run["vehicles"], run["targets"]
+    sc = scenario_of(rec)
+    return (len(sc.uavs), len(sc.targets)) if sc else (0, 0)
+
+
+def scenario_of(rec: Recording) -> Any | None:
+    """The recorded scenario as groundstation.scenario.Scenario, or None."""
+    from groundstation.scenario import ScenarioError, loads
+
+    toml = rec.metadata.get("scenario", {}).get("toml")
+    if not toml:
+        return None
+    try:
+        return loads(toml, source=f"{rec.path} (recorded scenario)")
+    except ScenarioError:
+        return None
+
+
+def run_json(rp: Replay, path_arg: str) -> dict[str, Any]:
+    """`swarm run --json`'s object. "mcap" is the recorded path if it is this file, else path_arg."""
+    recorded = rp.recording.metadata.get("run", {}).get("mcap")
+    mcap = path_arg
+    if recorded:
+        try:
+            if os.path.samefile(recorded, path_arg):
+                mcap = recorded
+        except OSError:
+            pass
+    return rp.tally.summary(mcap, rp.recording.messages)
+
+
+def report(rp: Replay, path_arg: str) -> str:
+    """The human summary: run, per UAV targets against deadlines and collaborations, links."""
+    rec, t = rp.recording, rp.tally
+    run = rec.run_info()
+    s = run_json(rp, path_arg)
+    state = "complete" if rec.complete else f"INCOMPLETE ({rec.error})"
+    out = [f"Recording {path_arg}: {state}",
+           f"  {rec.messages} messages on {len(rec.channels)} channels; scenario {s['scenario'] or '?'}, "
+           f"{s['vehicles']} vehicles, {s['targets']} targets, seed {run.get('seed') or '-'}",
+           f"  sim time {s['sim_time_s']:.1f} s, wall time {s['wall_time_s']:.1f} s, {rp.bus_samples} bus samples"]
+    if rp.bad_events:
+        out.append(f"  {rp.bad_events} unreadable event records skipped")
+    uavs = sorted(set(t.uavs) | set(range(1, s["vehicles"] + 1)) if s["vehicles"] else set(t.uavs))
+    for u in uavs:
+        ut = t.uavs.get(u)
+        done = ut.done if ut else []
+        late = sum(1 for e in done if e["late"])
+        line = f"UAV {u}: {len(done)} targets done, {late} late"
+        if ut and (ut.requested or ut.helped or ut.was_helped):
+            line += f"; asked for help {ut.requested}x, was helped {ut.was_helped}x, helped others {ut.helped}x"
+        out.append(line)
+        for e in sorted(done, key=lambda e: e["time"]):
+            margin = e["deadline"] - e["time"]
+            owner = e.get("owner")
+            whose = f" (for UAV {owner})" if owner not in (None, u) else ""
+            out.append(f"  target {e['target']:>3}{whose}: done t={e['time']:.1f}s  deadline {e['deadline']:.1f}s  "
+                       + ("LATE by %.1f s" % -margin if e["late"] else "ok, %.1f s to spare" % margin))
+    missing = s["targets"] - s["targets_completed"]
+    if missing > 0:
+        out.append(f"{missing} target(s) never completed")
+    if t.requests:
+        out.append(f"Collaboration: {len(t.requests)} requests, {len(t.granted)} granted, {len(t.failed)} without offer")
+        for rid, g in t.granted.items():
+            out.append(f"  {rid}: UAV {g['uav']} -> UAV {g['helper']}, target {g['target']} at t={g['time']:.1f}s")
+    if rp.links:
+        out.append("Links:")
+        for (link, d), st in sorted(rp.links.items()):
+            dur = max(1e-9, (st.last_ns - st.first_ns) / 1e9)
+            out.append(f"  {link:>10} {d}: {st.frames:>8} frames {st.bytes / 1024:>9.1f} KiB "
+                       f"{st.frames / dur:>7.1f}/s  lost {st.lost} ({100 * st.loss_fraction:.1f}%)")
+    out.append(f"Result: {s['targets_completed']}/{s['targets']} targets completed, {s['late_targets']} late, "
+               f"{s['collaborations_granted']}/{s['collaboration_requests']} collaborations granted")
+    return "\n".join(out)
+
+
+def plot(rp: Replay, out: str) -> None:
+    """Tracks (LocationFix) against the planned routes, and a Gantt chart planned vs actual."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from swarmlink.geo import geodetic_to_enu
+
+    sc = scenario_of(rp.recording)
+    plan = rp.tally.plan or rp.recording.plan()
+    origin = (sc.mission.origin.lat, sc.mission.origin.lon, sc.mission.origin.alt) if sc else None
+    if origin is None and rp.tracks:
+        first = next(iter(rp.tracks.values()))[0]
+        origin = first[1:]
+    fig, (ax, gx) = plt.subplots(1, 2, figsize=(14, 6))
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    col = {}
+    for i, u in enumerate(sorted(set(rp.tracks) | set(rp.tally.uavs))):
+        col[u] = colours[i % len(colours)]
+    for u, pts in sorted(rp.tracks.items()):
+        enu = [geodetic_to_enu(lat, lon, alt, *origin) for _, lat, lon, alt in pts]
+        ax.plot([p[0] for p in enu], [p[1] for p in enu], "-", color=col[u], label=f"UAV {u} flown")
+    if sc:
+        for ob in sc.obstacles:
+            ax.add_patch(plt.Rectangle(ob.min[:2], ob.max[0] - ob.min[0], ob.max[1] - ob.min[1], color="0.8"))
+        for tg in sc.targets:
+            ax.plot(*tg.position[:2], "kx")
+            ax.annotate(str(tg.id), tg.position[:2], textcoords="offset points", xytext=(4, 4))
+        if plan:
+            for r in plan.get("routes", []):
+                try:
+                    pts = [sc.uav(r["uav"]).start] + [sc.target(x).position for x in r["targets"]]
+                except KeyError:
+                    continue
+                ax.plot([p[0] for p in pts], [p[1] for p in pts], "--", color=col.get(r["uav"], "k"),
+                        alpha=0.6, label=f"UAV {r['uav']} planned")
+    ax.set_xlabel("east (m)")
+    ax.set_ylabel("north (m)")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_title("flown tracks vs planned routes")
+    ax.legend(fontsize="small")
+    # Gantt: planned schedule (thin, hatched) over actual start..done (solid)
+    uavs = sorted(col)
+    for row, u in enumerate(uavs):
+        for r in (plan or {}).get("routes", []):
+            if r.get("uav") == u:
+                for s in r.get("schedule", []):
+                    gx.barh(row + 0.2, s["end"] - s["start"], left=s["start"], height=0.3, color=col[u],
+                            alpha=0.35, hatch="//")
+                    gx.text(s["start"], row + 0.2, str(s["target"]), fontsize=7, va="center")
+        ut = rp.tally.uavs.get(u)
+        if ut:
+            for e in ut.done:
+                start = ut.started.get(e["target"], e["time"])
+                gx.barh(row - 0.2, e["time"] - start, left=start, height=0.3,
+                        color="red" if e["late"] else col[u])
+                gx.text(start, row - 0.2, str(e["target"]), fontsize=7, va="center", color="white")
+                gx.plot([e["deadline"]] * 2, [row - 0.4, row + 0.4], ":", color="k", lw=0.8)
+    gx.set_yticks(range(len(uavs)), [f"UAV {u}" for u in uavs])
+    gx.set_xlabel("mission time (s)")
+    gx.set_xlim(left=0)
+    gx.set_title("planned (hatched) vs actual (solid; red = late; dotted = deadline)")
+    fig.tight_layout()
+    fig.savefig(out, dpi=100)
+    plt.close(fig)
