@@ -1,0 +1,92 @@
+"""MAVSDK 4.x (an independent C++ MAVLink implementation) flies an emulated ArduCopter over UDP."""
+from __future__ import annotations
+
+import asyncio
+
+import pytest
+
+from emulator import Emulator, EmulatorConfig, RealClock, VehicleSpec
+from swarmlink.geo import enu_to_geodetic
+from swarmlink.mavlink.items import mavlink as M
+
+mavsdk = pytest.importorskip("mavsdk")
+pytestmark = pytest.mark.external
+
+ORIGIN = (47.397742, 8.545594, 488.0)
+
+
+def _items(MissionItem):
+    def wp(seq, cmd, e, n, u, p1=0.0, frame=M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT):
+        lat, lon, _ = enu_to_geodetic(e, n, u, *ORIGIN)
+        return MissionItem(seq, frame, cmd, 1 if seq == 0 else 0, 1, p1, 0.0, 0.0, float("nan"),
+                           int(round(lat * 1e7)), int(round(lon * 1e7)), float(u), 0)
+    return [
+        wp(0, M.MAV_CMD_NAV_WAYPOINT, 0, 0, 0),                     # ArduPilot: item 0 is home
+        wp(1, M.MAV_CMD_NAV_TAKEOFF, 0, 0, 10),
+        wp(2, M.MAV_CMD_NAV_WAYPOINT, 40, 0, 10, p1=2.0),            # hold 2 s (the target's work)
+        MissionItem(3, M.MAV_FRAME_MISSION, M.MAV_CMD_USER_1, 0, 1, 7.0, 300.0, 12.5, 0.0, 0, 0, 0.0, 0),
+        wp(4, M.MAV_CMD_NAV_WAYPOINT, 40, 30, 12),
+        wp(5, M.MAV_CMD_NAV_LAND, 0, 0, 0),
+    ]
+
+
+async def _fly(address, emu):
+    from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
+    from mavsdk.asyncio.plugins.action import ActionAsync
+    from mavsdk.asyncio.plugins.mission_raw import MissionItem, MissionRawAsync
+    from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
+
+    report = {}
+    async with Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION)) as sdk:
+        await sdk.add_any_connection(f"udpout://{address[0]}:{address[1]}")
+        system = await sdk.first_autopilot(timeout_s=15)
+        assert system is not None, "MAVSDK saw no autopilot"
+        report["sysid"] = await system.get_system_id()
+        telemetry, action, mission = TelemetryAsync(system), ActionAsync(system), MissionRawAsync(system)
+        async def first_fix():
+            async for pos in telemetry.subscribe_position():
+                if pos.latitude_deg == pos.latitude_deg:        # not NaN: a real GLOBAL_POSITION_INT
+                    return pos
+        pos = await asyncio.wait_for(first_fix(), 10)
+        report["lat"] = pos.latitude_deg
+        items = _items(MissionItem)
+        await asyncio.wait_for(mission.upload_mission(items), 20)
+        down = await asyncio.wait_for(mission.download_mission(), 20)
+        report["roundtrip"] = [(d.seq, d.command, d.x, d.y, round(d.z, 3), d.param1) for d in down] == \
+                              [(i.seq, i.command, i.x, i.y, round(i.z, 3), i.param1) for i in items]
+        await asyncio.wait_for(action.arm(), 10)
+        async def armed():
+            async for a in telemetry.subscribe_armed():
+                if a:
+                    return a
+        report["armed"] = await asyncio.wait_for(armed(), 10)       # seen in the next HEARTBEAT
+        await asyncio.wait_for(mission.start_mission(), 10)
+        seen = []
+
+        async def progress():
+            async for p in mission.subscribe_mission_progress():
+                seen.append((p.current, p.total))
+                if p.total and p.current >= p.total:
+                    return
+        await asyncio.wait_for(progress(), 60)
+        report["progress"] = seen
+    return report
+
+
+def test_mavsdk_connects_uploads_downloads_and_flies_to_the_end():
+    cfg = EmulatorConfig(vehicles=(VehicleSpec(sysid=7, home=(0.0, 0.0, 0.0)),), origin=ORIGIN, base_ports=(0,))
+    emu = Emulator(cfg, clock=RealClock(speed=10.0)).start()
+    try:
+        report = asyncio.run(_fly(emu.address(7), emu))
+        state = emu.state(7)
+    finally:
+        emu.stop()
+    assert emu.error is None
+    assert report["sysid"] == 7
+    assert abs(report["lat"] - ORIGIN[0]) < 1e-4
+    assert report["roundtrip"], "downloaded mission differs from the uploaded one"
+    assert report["armed"] is True
+    assert report["progress"][-1] == (6, 6)
+    assert state["mission_state"] == M.MISSION_STATE_COMPLETE
+    assert not state["armed"] and not state["airborne"]        # landed and disarmed at home
+    assert abs(state["position"][0]) < 0.5 and abs(state["position"][1]) < 0.5
