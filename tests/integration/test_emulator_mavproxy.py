@@ -1,0 +1,90 @@
+"""MAVProxy (unmodified, driven through its stdin) loads a mission with `wp load`, switches to AUTO,
+arms, and the emulated ArduCopter flies it."""
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from emulator import Emulator, EmulatorConfig, RealClock, VehicleSpec
+from swarmlink.geo import enu_to_geodetic
+
+pytestmark = pytest.mark.external
+ORIGIN = (47.397742, 8.545594, 488.0)
+MAVPROXY = shutil.which("mavproxy.py") or str(Path(sys.executable).with_name("mavproxy.py"))
+
+
+def _wpl(path: Path) -> None:
+    rows = ["QGC WPL 110"]
+
+    def row(seq, cmd, e, n, u, p1=0.0, frame=3):
+        lat, lon, _ = enu_to_geodetic(e, n, u, *ORIGIN)
+        rows.append("\t".join(str(x) for x in (seq, int(seq == 0), 0 if seq == 0 else frame, cmd, p1, 0, 0, 0,
+                                                f"{lat:.8f}", f"{lon:.8f}", f"{u:.2f}", 1)))
+    row(0, 16, 0, 0, 0)
+    row(1, 22, 0, 0, 10)
+    row(2, 16, 30, 0, 10, p1=1.0)
+    row(3, 31010, 0, 0, 0, p1=3.0, frame=2)   # ground-station metadata item: a silent no-op
+    row(4, 16, 30, 20, 10)
+    row(5, 21, 0, 0, 0)
+    path.write_text("\n".join(rows) + "\n")
+
+
+@pytest.mark.skipif(not Path(MAVPROXY).exists(), reason="MAVProxy not installed")
+def test_mavproxy_wp_load_auto_arm_flies(tmp_path):
+    _wpl(tmp_path / "m.txt")
+    cfg = EmulatorConfig(vehicles=(VehicleSpec(sysid=1),), origin=ORIGIN, base_ports=(0,))
+    emu = Emulator(cfg, clock=RealClock(speed=10.0)).start()
+    host, port = emu.address(1)
+    proc = subprocess.Popen(
+        [sys.executable, MAVPROXY, f"--master=udpout:{host}:{port}", "--default-modules=wp,param,cmdlong,misc,mode,arm",
+         f"--state-basedir={tmp_path}", "--nowait"],
+        stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=tmp_path,
+        env={**os.environ, "MAVLINK20": "1"})
+    try:
+        def say(cmd, pause=0.0):
+            proc.stdin.write(cmd + "\n")
+            proc.stdin.flush()
+            time.sleep(pause)
+
+        deadline = time.monotonic() + 20
+        while emu.call(lambda e: e.stats["rx"]) == 0 and time.monotonic() < deadline:
+            time.sleep(0.2)
+        time.sleep(2.0)
+        say("wp load m.txt", 0.0)
+        deadline = time.monotonic() + 20
+        while emu.state(1)["mission_count"] < 6 and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert emu.state(1)["mission_count"] == 6, "wp load did not reach the vehicle"
+        say("mode AUTO")
+        deadline = time.monotonic() + 10
+        while emu.state(1)["mode"] != "AUTO" and time.monotonic() < deadline:
+            time.sleep(0.2)
+        say("arm throttle")
+        deadline = time.monotonic() + 40
+        while time.monotonic() < deadline:
+            st = emu.state(1)
+            if st["mission_state"] == 5 and not st["armed"]:
+                break
+            time.sleep(0.3)
+        say("wp list", 1.5)
+        say("exit", 0.5)
+    finally:
+        try:
+            out, _ = proc.communicate(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            out, _ = proc.communicate()
+        emu.stop()
+    st = emu.state(1)
+    assert emu.error is None
+    assert "armed" in st["events"], out[-2000:]
+    assert st["mission_state"] == 5, (st, out[-2000:])        # MISSION_STATE_COMPLETE
+    assert not st["armed"] and not st["airborne"]
+    assert st["distance"] > 100
+    assert "Mission complete" in out or "Saved 6 waypoints" in out or "Requesting 6 waypoints" in out, out[-2000:]
