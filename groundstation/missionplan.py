@@ -49,8 +49,12 @@ def schedule_of(scenario: Scenario, route: Any, version: int = 0) -> MissionSche
         visits.append(MissionVisit(meta=meta, position=target.position, hold=work, path=path))
     ret = ()
     if scenario.mission.end == "return":
-        last = visits[-1].position if visits else uav.start
-        ret = _return_path(scenario, last, uav.start)
+        home = tuple(tuple(map(float, p)) for p in (getattr(route, "home_path", None) or ()))
+        if home:                  # the planner's path back: corners, then the start (RTL flies that leg)
+            ret = home[:-1] if max(abs(a - b) for a, b in zip(home[-1], uav.start)) < 1e-3 else home
+        else:
+            last = visits[-1].position if visits else uav.start
+            ret = _return_path(scenario, last, uav.start)
     return MissionSchedule(start=uav.start, visits=tuple(visits), end=scenario.mission.end, return_path=ret)
 
 

@@ -305,7 +305,8 @@ class CollabFSM:
         self._offers = {}
         self._timer = now + self.cfg.offer_window
         self._goto(RQ, "at_risk" if rnd == 1 else "retry", now, o.target, self._req.req_id,
-                   f"predicted end {self.forecast.get(o.target, (0,))[0]:.1f} > deadline {o.deadline:.1f}")
+                   f"predicted end {self.forecast.get(o.target, (0,))[0]:.1f}, deadline {o.deadline:.1f}"
+                   f"{f', margin {-self.cfg.risk_margin:g}' if self.cfg.risk_margin else ''}")
         self._out.append(self._req)
 
     def _collect_offer(self, m: HelpOffer, now: float) -> None:
@@ -387,7 +388,7 @@ class CollabFSM:
         if m.requester == self.uav or m.target in self.owned or m.target in self.closed or m.req_id in self._decisions:
             return
         q = self.estimator(m, now)
-        if q is None or q.finish > m.deadline:
+        if q is None or q.finish > m.deadline + self.cfg.risk_margin:     # it would be at risk itself
             return
         self._req = m
         self._offer = HelpOffer(req_id=m.req_id, helper=self.uav, requester=m.requester, target=m.target,

@@ -1,0 +1,198 @@
+"""Vehicle agents over real Zenoh sessions and the emulator (accelerated clock): collaboration saves a
+deadline that a disturbance makes impossible for its UAV alone, also with 20% of bus messages lost.
+
+The test plays the ground station itself (plan -> missions with slack -> upload over MAVLink -> arm
+and start), so it needs nothing of the fleet runtime.
+"""
+from __future__ import annotations
+
+import threading
+import time
+
+import pytest
+
+from emulator import Box, Disturbance, Emulator, EmulatorConfig, RealClock, VehicleSpec
+from groundstation import scenario as sc
+from groundstation.missionplan import build_missions
+from groundstation.planner import build
+from groundstation.planner.evaluator import evaluate
+from swarmlink import bus_keys
+from swarmlink.bus import Bus, Loss
+from swarmlink.bus_config import BusConfig, open_hub
+from swarmlink.collab_messages import HelpAck, HelpRequest, TargetDone, Transition
+from swarmlink.mavlink.gcs import Gcs
+from swarmlink.mavlink.items import mavlink as M
+from vehicle_agent.agent import VehicleAgent
+from vehicle_agent.collab_fsm import Config
+from vehicle_agent.predict import UavProfile
+
+# UAV 1 does targets 1 then 2; held 50 s at target 1, it cannot make target 2's deadline alone.
+# UAV 2 finishes target 3 early and has the slack to fly to target 2 in time; UAV 3 is far away.
+SCENARIO = """
+[mission]
+name = "collab-it"
+origin = { lat = 47.397742, lon = 8.545594, alt = 488.0 }
+end = "loiter"
+handover_time = 2.0
+
+[[uav_type]]
+name = "quad"
+cruise_speed = 10.0
+max_accel = 2.5
+detect = 3.0
+handle = 4.0
+assess = 3.0
+
+[[uav]]
+id = 1
+type = "quad"
+start = [0.0, 0.0, 30.0]
+
+[[uav]]
+id = 2
+type = "quad"
+start = [150.0, 150.0, 30.0]
+
+[[uav]]
+id = 3
+type = "quad"
+start = [400.0, 0.0, 30.0]
+
+[[target]]
+id = 1
+position = [60.0, 0.0, 30.0]
+deadline = 150.0
+
+[[target]]
+id = 2
+position = [60.0, 120.0, 30.0]
+deadline = 80.0
+
+[[target]]
+id = 3
+position = [150.0, 90.0, 30.0]
+deadline = 100.0
+
+[[target]]
+id = 4
+position = [400.0, 60.0, 30.0]
+deadline = 100.0
+
+[[disturbance]]
+uav = 1
+at = 12.0
+kind = "hold"
+duration = 50.0
+"""
+ROUTES = [[1, 2], [3], [4]]          # target ids per UAV, in order
+SPEED = 12.0                         # sim seconds per wall second
+FSM = Config(risk_margin=-15.0)      # ask for help once the predicted slack drops below 15 s
+
+
+def emulator_config(s: sc.Scenario) -> EmulatorConfig:
+    specs = []
+    for u in s.uavs:
+        t = s.type_of(u.id)
+        specs.append(VehicleSpec(sysid=u.id, home=(u.start[0], u.start[1], 0.0), takeoff_alt=u.start[2],
+                                 cruise_speed=t.cruise_speed, max_accel=t.max_accel, detect=t.detect,
+                                 handle=t.handle, assess=t.assess, type_name=t.name))
+    o = s.mission.origin
+    return EmulatorConfig(vehicles=tuple(specs), origin=(o.lat, o.lon, o.alt), base_ports=(0,),
+                          obstacles=tuple(Box(b.min, b.max) for b in s.obstacles),
+                          disturbances=tuple(Disturbance(d.uav, d.at, d.kind, d.duration or 0.0) for d in s.disturbances))
+
+
+def profile(s: sc.Scenario, uid: int) -> UavProfile:
+    t, o = s.type_of(uid), s.mission.origin
+    return UavProfile(uav=uid, cruise_speed=t.cruise_speed, max_accel=t.max_accel, detect=t.detect,
+                      handle=t.handle, assess=t.assess, origin=(o.lat, o.lon, o.alt),
+                      obstacles=tuple((b.min, b.max) for b in s.obstacles), handover_time=s.mission.handover_time,
+                      mission=s.mission.name)
+
+
+def fly(collab: bool, bus_loss: float = 0.0, sim_limit: float = 160.0) -> dict:
+    s = sc.loads(SCENARIO)
+    inst = build(s)
+    idx = {t: i for i, t in enumerate(inst.target_ids)}
+    plan = evaluate(inst, [[idx[t] for t in r] for r in ROUTES], solver="fixed")
+    missions = build_missions(s, plan)
+    emu = Emulator(emulator_config(s), clock=RealClock(speed=SPEED)).start()
+    hub_session, hub_cfg = open_hub()
+    hub = Bus(hub_session, name="hub")
+    buses, agents, gcss = [], [], []
+    done: dict[int, TargetDone] = {}
+    seen = {"requests": 0, "granted": 0, "transitions": []}
+    lock = threading.Lock()
+
+    def on_msg(key, m):
+        with lock:
+            if isinstance(m, TargetDone):
+                done.setdefault(m.target, m)
+            elif isinstance(m, HelpRequest):
+                seen["requests"] += 1
+            elif isinstance(m, HelpAck) and m.accepted:
+                seen["granted"] += 1
+            elif isinstance(m, Transition):
+                seen["transitions"].append(m)
+
+    hub.subscribe(bus_keys.mission_all(s.mission.name), on_msg)
+    try:
+        for u in s.uavs:
+            host, port = emu.address(u.id)
+            bus = Bus.open(BusConfig.client(hub_cfg.endpoint), loss=Loss(incoming=bus_loss, seed=u.id), name=f"a{u.id}")
+            buses.append(bus)
+            agents.append(VehicleAgent(profile(s, u.id), f"udpout:{host}:{port}", bus, collab=collab,
+                                       config=FSM).start())
+        for u in s.uavs:                                 # the ground station's part
+            host, port = emu.address(u.id)
+            g = Gcs(f"udpout:{host}:{port}", target=(u.id, 1))
+            gcss.append(g)
+            g.connect(timeout=10)
+            assert g.upload(missions[u.id]).ok
+        for g in gcss:
+            assert g.command_long(M.MAV_CMD_DO_SET_MODE, (M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 3)).ok   # AUTO
+            assert g.command_long(M.MAV_CMD_COMPONENT_ARM_DISARM, (1,)).ok
+        t_end = time.monotonic() + sim_limit / SPEED + 30
+        while time.monotonic() < t_end and len(done) < len(s.targets):
+            time.sleep(0.05)
+            if emu.error is not None:
+                raise emu.error
+        errors = sum(a.errors for a in agents)
+    finally:
+        for a in agents:
+            a.stop()
+        for g in gcss:
+            g.close()
+        for b in buses:
+            b.close()
+        hub.close()
+        emu.stop()
+    holder = {t: m.uav for t, m in done.items()}
+    return {"done": dict(done), "holder": holder, "late": sorted(t for t, m in done.items() if m.late),
+            "errors": errors, **seen}
+
+
+@pytest.fixture(scope="module")
+def runs():
+    return {}
+
+
+def test_collaboration_keeps_every_deadline(runs):
+    r = fly(collab=True)
+    assert sorted(r["done"]) == [1, 2, 3, 4], r
+    assert r["late"] == [], r
+    assert r["holder"][2] != 1 and r["granted"] >= 1            # target 2 was handed over
+    assert r["errors"] == 0
+
+
+def test_without_collaboration_a_target_is_late(runs):
+    r = fly(collab=False)
+    assert sorted(r["done"]) == [1, 2, 3, 4], r
+    assert 2 in r["late"] and r["requests"] == 0
+
+
+def test_collaboration_with_20_percent_bus_loss(runs):
+    r = fly(collab=True, bus_loss=0.2)
+    assert sorted(r["done"]) == [1, 2, 3, 4], r
+    assert r["late"] == [], r
+    assert r["holder"][2] != 1

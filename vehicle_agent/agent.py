@@ -1,0 +1,344 @@
+"""The vehicle agent's runtime: MAVLink to its autopilot, Zenoh to its peers, the FSM in between.
+
+A thin IO shell around sans-IO parts: swarmlink.mavlink (Link heartbeats, MissionClient transfers),
+vehicle_agent.predict (flight-model forecasts) and vehicle_agent.collab_fsm (decisions). One thread
+runs `step()` in a loop; `start_agent(...)` is what the fleet runtime calls for in-process agents,
+`python -m vehicle_agent` the standalone CLI.
+
+Clocks: sim time is the autopilot's time_boot_ms (GLOBAL_POSITION_INT), so an accelerated or
+lockstep emulator drives the agent at its own pace; mission time = sim time - mission start, taken
+from the constructor, from the ground station's plan message (`plan["mission_start"]`, sim s), or
+else from the moment the autopilot first flies past its take-off item.
+The mission on the autopilot is the agent's durable memory: on (re)start it downloads it and
+rebuilds the FSM from the coming visits and their epochs (slack metadata version field).
+"""
+from __future__ import annotations
+
+import logging
+import threading
+import time
+import uuid
+from dataclasses import replace
+from typing import Any
+
+from swarmlink import bus_keys
+from swarmlink.bus import Bus
+from swarmlink.bus_messages import GcsPlan, UavState
+from swarmlink.collab_messages import COLLAB_TYPES, Claims, Transition, topic
+from swarmlink.geo import geodetic_to_enu
+from swarmlink.mavlink.items import mavlink
+from swarmlink.mavlink.link import Link
+from swarmlink.mavlink.mission_client import MissionClient
+from swarmlink.mavlink.transport import Connection
+from swarmlink.slackmeta import MissionFormatError, MissionSchedule, TargetMeta, decode, detect_flavor, encode
+from vehicle_agent import predict
+from vehicle_agent.collab_fsm import (CollabFSM, CollabProtocolError, Config, Forecast, InsertWork, Owned, Quote,
+                                      RemoveWork, WorkFinished, WorkInserted)
+
+log = logging.getLogger("vehicle_agent")
+COMPID = mavlink.MAV_COMP_ID_ONBOARD_COMPUTER
+
+
+class VehicleAgent:
+    def __init__(self, profile: predict.UavProfile, mavlink_address: str | Connection, bus: Bus, *,
+                 collab: bool = True, config: Config | None = None, mission_start: float | None = None,
+                 autopilot_compid: int = 1, publish_period: float = 0.5, wall=time.monotonic):
+        self.p, self.bus, self.wall = profile, bus, wall
+        self.uav, self.mission = profile.uav, profile.mission
+        self.cfg = replace(config or Config(), collaborate=collab and (config or Config()).collaborate)
+        self.conn = Connection(mavlink_address, sysid=self.uav, compid=COMPID) \
+            if isinstance(mavlink_address, str) else mavlink_address
+        self.link = Link(self.uav, COMPID, mav_type=mavlink.MAV_TYPE_ONBOARD_CONTROLLER)
+        self.client = MissionClient(target=(self.uav, autopilot_compid), sysid=self.uav, compid=COMPID)
+        self.mission_start = mission_start
+        self.publish_period = publish_period
+        self.inbox, subs = None, []
+        q1, s1 = bus.inbox(bus_keys.collab_all(self.mission), COLLAB_TYPES)
+        q2, s2 = bus.inbox(f"{bus_keys.mission_prefix(self.mission)}/uav/*/event", COLLAB_TYPES)
+        q3, s3 = bus.inbox(bus_keys.gcs(self.mission, "plan"), (GcsPlan,))
+        self._queues, self._subs = (q1, q2, q3), [s1, s2, s3]
+        # autopilot view
+        self.sim_s: float | None = None
+        self._sim_wall = 0.0
+        self.position: predict.Vec3 | None = None
+        self.seq = -1
+        self.total = -1
+        self.hold_since: float | None = None
+        self.items: list = []
+        self.schedule: MissionSchedule | None = None
+        self.flavor = None
+        self.fsm: CollabFSM | None = None
+        self._finished: set[int] = set()
+        self._edits: list = []                 # FSM actions waiting for the mission client
+        self._op = None                        # running MissionClient operation
+        self._op_kind = ""
+        self._op_edit = None
+        self._want_download = True
+        self._next_download = 0.0
+        self._last_pub = -1e9
+        self._last_pub_wall = 0.0
+        self._last_forecast = -1e9
+        self.errors = 0
+        self.transitions: list = []            # every Transition, for tests and reports
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    # -- clocks --------------------------------------------------------------------------------
+    def sim_now(self) -> float | None:
+        if self.sim_s is None:
+            return None
+        return self.sim_s + min(self.wall() - self._sim_wall, 0.05)   # tiny extrapolation only
+
+    def mission_time(self) -> float | None:
+        s = self.sim_now()
+        return None if s is None or self.mission_start is None else s - self.mission_start
+
+    # -- lifecycle -----------------------------------------------------------------------------
+    def start(self) -> "VehicleAgent":
+        self._thread = threading.Thread(target=self.run, name=f"agent-{self.uav}", daemon=True)
+        self._thread.start()
+        return self
+
+    def run(self) -> None:
+        while not self._stop.is_set():
+            try:
+                self.step()
+            except Exception:                                  # never let one bad step kill the agent
+                self.errors += 1
+                log.exception("agent %s: step failed", self.uav)
+                time.sleep(0.01)
+
+    def stop(self, timeout: float = 5.0) -> None:
+        self._stop.set()
+        if self._thread is not None and self._thread is not threading.current_thread():
+            self._thread.join(timeout)
+        for s in self._subs:
+            s.close()
+        self.conn.close()
+
+    # -- one iteration -------------------------------------------------------------------------
+    def step(self, wait: float = 0.005) -> None:
+        wall = self.wall()
+        for m in self.link.poll(wall) + self.client.poll(wall):
+            self.conn.send(m)
+        for msg in self.conn.receive(wait):
+            self.link.handle(msg, self.wall())
+            for m in self.client.handle(msg, self.wall()):
+                self.conn.send(m)
+            self._telemetry(msg)
+        self._mission_ops()
+        for q in self._queues:
+            while not q.empty():
+                _, m = q.get_nowait()
+                self._bus_message(m)
+        now = self.mission_time()
+        if now is None or self.fsm is None:
+            return
+        self._track(now)
+        if self.fsm is not None:
+            self._act(self.fsm.poll(now), now)
+            if now - self._last_pub >= self.publish_period and wall - self._last_pub_wall >= 0.01:
+                self._last_pub, self._last_pub_wall = now, wall
+                self._publish_state(now)
+
+    # -- MAVLink -------------------------------------------------------------------------------
+    def _telemetry(self, msg) -> None:
+        if msg.get_srcSystem() != self.uav:
+            return
+        t = msg.get_type()
+        if t == "GLOBAL_POSITION_INT":
+            self.sim_s, self._sim_wall = msg.time_boot_ms / 1000.0, self.wall()
+            o = self.p.origin
+            e, n, _ = geodetic_to_enu(msg.lat / 1e7, msg.lon / 1e7, o[2], *o)
+            self.position = (e, n, msg.relative_alt / 1000.0)
+        elif t == "SYSTEM_TIME" and msg.time_boot_ms:
+            if self.sim_s is None or msg.time_boot_ms / 1000.0 > self.sim_s:
+                self.sim_s, self._sim_wall = msg.time_boot_ms / 1000.0, self.wall()
+        elif t == "MISSION_CURRENT":
+            if msg.seq != self.seq:
+                self.hold_since = None
+            self.seq = msg.seq
+            if self._op is None and msg.total != self.total and msg.total != len(self.items):
+                self._want_download = True
+            self.total = msg.total
+            if self.mission_start is None and self.sim_s is not None and self.schedule is not None:
+                takeoff = 1 if self.flavor is not None and self.flavor.home_item else 0
+                if self.seq > takeoff:
+                    self.mission_start = self.sim_s
+        elif t == "MISSION_ITEM_REACHED":
+            now = self.mission_time()
+            if self.schedule is not None and now is not None:
+                v = self.schedule.at_seq(msg.seq)
+                if v is not None and msg.seq == v.waypoint_seq:
+                    self.hold_since = now
+
+    def _mission_ops(self) -> None:
+        if self._op is not None:
+            if not self._op.done:
+                return
+            op, kind, edit, self._op, self._op_edit = self._op, self._op_kind, self._op_edit, None, None
+            self._op_done(op, kind, edit)
+            return
+        if self._want_download and self.wall() >= self._next_download:
+            self._want_download = False
+            self._op, self._op_kind = self.client.download(), "download"
+            return
+        if self._edits and self.schedule is not None:
+            self._apply_edit()
+
+    def _op_done(self, op, kind: str, edit) -> None:
+        if kind == "download":
+            if not op.result.ok:
+                self._want_download, self._next_download = True, self.wall() + 1.0
+                return
+            self._adopt(list(op.items))
+        elif kind == "upload":
+            if op.result.ok:
+                self.items, self.schedule, now_seq = edit["items"], edit["schedule"], edit["seq"]
+                if now_seq is not None and now_seq != self.seq:
+                    self._op, self._op_kind = self.client.set_current(now_seq), "set_current"
+            else:
+                log.warning("agent %s: mission upload failed: %s", self.uav, op.result.message)
+            if edit.get("req_id"):
+                self._act(self.fsm.handle(WorkInserted(edit["req_id"], op.result.ok), self.mission_time() or 0.0),
+                          self.mission_time() or 0.0)
+            elif not op.result.ok:
+                self._edits.insert(0, edit["action"])     # reclaims and removals are retried
+
+    def _adopt(self, items: list) -> None:
+        """A mission read from the autopilot: decode it and (re)build the FSM from its coming visits."""
+        if not items:
+            self.items, self.schedule = [], None
+            self._want_download, self._next_download = True, self.wall() + 1.0
+            return
+        try:
+            sched = decode(items, self.p.origin)
+        except MissionFormatError as e:
+            log.warning("agent %s: mission is not slack-annotated (%s); collaboration off for it", self.uav, e)
+            self.items, self.schedule, self.fsm = items, None, None
+            return
+        same = self.schedule is not None and [(v.target, v.meta.version) for v in sched.visits] == \
+            [(v.target, v.meta.version) for v in self.schedule.visits]
+        self.items, self.schedule, self.flavor = items, sched, detect_flavor(items)
+        self.total = len(items)
+        if same and self.fsm is not None:
+            return
+        seq = max(self.seq, 0)
+        owned = [Owned(v.target, v.meta.version, v.position, v.meta.deadline, v.meta.activities)
+                 for v in predict.coming(sched, seq)]
+        self.fsm = CollabFSM(self.uav, owned, self._estimate, self.cfg, boot=uuid.uuid4().hex[:6])
+        self._finished = {v.target for v in sched.visits if v.waypoint_seq < seq}
+        log.info("agent %s: mission of %d items, %d targets to do", self.uav, len(items), len(owned))
+
+    def _progress(self, now: float) -> predict.Progress:
+        return predict.Progress(now=now, position=self.position or self.schedule.start, seq=max(self.seq, 0),
+                                hold_since=self.hold_since)
+
+    def _holding(self) -> bool:
+        return self.hold_since is not None
+
+    def _apply_edit(self) -> None:
+        a = self._edits[0]
+        now = self.mission_time() or 0.0
+        pr = self._progress(now)
+        cur = self.schedule.at_seq(pr.seq)
+        if self._holding() and not (isinstance(a, RemoveWork) and cur is not None and cur.target == a.target):
+            return                       # an upload restarts the hold it is in: wait for it to end
+        self._edits.pop(0)
+        s, now_target = self.schedule, None
+        if isinstance(a, InsertWork):
+            present = [v for v in predict.coming(s, pr.seq) if v.target == a.target]
+            if present:
+                v = present[0]
+                s = replace(s, visits=tuple(replace(x, meta=replace(x.meta, version=a.epoch)) if x is v else x
+                                            for x in s.visits))
+            else:
+                meta = TargetMeta(target=a.target, deadline=a.deadline, slack=0.0, latest_start=a.deadline,
+                                  start=now, arrival=now, version=a.epoch, activities=a.activities)
+                s, now_target = predict.insert_visit(self.p, s, pr, meta, a.position)
+        else:
+            coming = predict.coming(s, pr.seq)
+            if not any(v.target == a.target for v in coming):
+                return
+            if cur is not None and cur.target == a.target:
+                nxt = [v for v in coming if v.target != a.target]
+                now_target = nxt[0].target if nxt else -1
+            s = predict.remove_visit(self.p, s, pr, a.target)
+        items = encode(s, self.p.origin, self.flavor)
+        s = decode(items, self.p.origin, self.flavor)
+        seq = None
+        if now_target == -1:
+            seq = len(items) - 1
+        elif now_target is not None:
+            seq = s.visit(now_target).first_seq
+        self._op, self._op_kind = self.client.upload(items), "upload"
+        self._op_edit = {"items": items, "schedule": s, "seq": seq, "action": a,
+                         "req_id": a.req_id if isinstance(a, InsertWork) and a.reason == "award" else ""}
+
+    # -- FSM -----------------------------------------------------------------------------------
+    def _estimate(self, req, now: float):
+        if self.schedule is None or self.position is None or self._holding():
+            return None
+        q = predict.quote(self.p, self.schedule, self._progress(now), req, min(0.0, self.cfg.risk_margin))
+        return None if q is None else Quote(finish=q[0], detour=q[1])
+
+    def _track(self, now: float) -> None:
+        s = self.schedule
+        for v in s.visits:
+            if v.waypoint_seq < self.seq and v.target not in self._finished:
+                self._finished.add(v.target)
+                if v.target in self.fsm.owned:
+                    self._act(self.fsm.handle(WorkFinished(v.target), now), now)
+        if now - self._last_forecast >= 0.2:
+            self._last_forecast = now
+            ends = tuple(e for e in predict.forecast(self.p, s, self._progress(now)) if e[0] in self.fsm.owned)
+            self._act(self.fsm.handle(Forecast(ends), now), now)
+
+    def _bus_message(self, m: Any) -> None:
+        if isinstance(m, GcsPlan):
+            start = m.plan.get("mission_start") if isinstance(m.plan, dict) else None
+            if isinstance(start, (int, float)):
+                self.mission_start = float(start)
+            self._want_download = True
+            return
+        now = self.mission_time()
+        if self.fsm is None or now is None or isinstance(m, Transition):     # transitions are for the record
+            return
+        try:
+            self._act(self.fsm.handle(m, now), now)
+        except CollabProtocolError as e:
+            self.errors += 1
+            log.warning("agent %s: %s", self.uav, e)
+
+    def _act(self, out: list, now: float) -> None:
+        for m in out:
+            if isinstance(m, (InsertWork, RemoveWork)):
+                self._edits.append(m)
+                continue
+            if isinstance(m, Transition):
+                self.transitions.append(m)
+                log.info("agent %s: %s -> %s (%s) target %s %s", self.uav, m.source, m.dest, m.event, m.target, m.note)
+            try:
+                self.bus.publish(topic(m, self.mission), m)
+            except Exception as e:                              # a closed bus at shutdown
+                log.debug("agent %s: publish failed: %s", self.uav, e)
+
+    def _publish_state(self, now: float) -> None:
+        s = self.schedule
+        ends = predict.forecast(self.p, s, self._progress(now))
+        cur = s.at_seq(self.seq)
+        slack = min((s.visit(t).meta.deadline - e for t, e, _ in ends), default=None)
+        st = UavState(uav=self.uav, time=now, position=tuple(self.position or s.start), mode=self.fsm.state.value,
+                      current_target=cur.target if cur else None, remaining=tuple(t for t, _, _ in ends),
+                      predicted_end=ends[0][1] if ends else None, slack=slack, seq=max(self.seq, 0))
+        claims: Claims = self.fsm.claims(now)
+        try:
+            self.bus.publish(bus_keys.uav_state(self.mission, self.uav), st)
+            self.bus.publish(topic(claims, self.mission), claims)
+        except Exception as e:
+            log.debug("agent %s: publish failed: %s", self.uav, e)
+
+
+def start_agent(profile: predict.UavProfile, mavlink_address: str, bus: Bus, **kw) -> VehicleAgent:
+    """Start one agent on its own thread (for the fleet runtime); `agent.stop()` ends it."""
+    return VehicleAgent(profile, mavlink_address, bus, **kw).start()

@@ -1,0 +1,163 @@
+"""Predictions with the planner's flight model: when will each coming target end, and does extra work fit?
+
+Pure functions over a decoded mission (swarmlink.slackmeta) and the UAV's profile; the agent's
+runtime feeds them live telemetry, the FSM gets their answers (Forecast, Quote). The model is the
+one the plan and the emulator share (swarmlink.flightmodel): rest-to-rest trapezoid legs with a
+stop at every path corner, and activity times fixed per UAV type.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Sequence
+
+from swarmlink.collab_messages import HelpRequest
+from swarmlink.flightmodel import path_time, shortest_path
+from swarmlink.slackmeta import ASSESS, DETECT, HANDLE, MissionSchedule, MissionVisit, TargetMeta
+
+Vec3 = tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class UavProfile:
+    """What an agent must know about its UAV and the world (the fleet runtime builds it from the scenario)."""
+    uav: int
+    cruise_speed: float
+    max_accel: float
+    detect: float
+    handle: float
+    assess: float
+    origin: tuple[float, float, float]                      # lat, lon, alt of the mission's ENU origin
+    obstacles: tuple[tuple[Vec3, Vec3], ...] = ()
+    handover_time: float = 2.0
+    mission: str = "demo"
+
+    def work(self, activities: int) -> float:
+        return ((self.detect if activities & DETECT else 0.0) + (self.handle if activities & HANDLE else 0.0)
+                + (self.assess if activities & ASSESS else 0.0))
+
+    def done_mask(self, activities: int, elapsed: float) -> int:
+        """Activities finished `elapsed` seconds into the hold of a visit doing `activities`."""
+        done, t = 0, 0.0
+        for bit, dur in ((DETECT, self.detect), (HANDLE, self.handle), (ASSESS, self.assess)):
+            if activities & bit:
+                t += dur
+                if elapsed >= t:
+                    done |= bit
+        return done
+
+
+@dataclass(frozen=True)
+class Progress:
+    """Where the UAV is in its mission now (mission time)."""
+    now: float
+    position: Vec3
+    seq: int                        # MISSION_CURRENT
+    hold_since: float | None = None  # when it reached the target waypoint it holds at (current visit)
+
+
+def flight(p: UavProfile, a: Sequence[float], b: Sequence[float]) -> tuple[float, tuple[Vec3, ...]]:
+    """(time, path ending at b, without a) of the obstacle-avoiding flight a -> b."""
+    pts = shortest_path(tuple(a), tuple(b), p.obstacles)
+    return path_time(pts, p.cruise_speed, p.max_accel), tuple(tuple(map(float, q)) for q in pts[1:])
+
+
+def coming(s: MissionSchedule, seq: int) -> list[MissionVisit]:
+    """Visits whose target waypoint is not passed yet (the current one included)."""
+    return [v for v in s.visits if v.waypoint_seq >= seq]
+
+
+def forecast(p: UavProfile, s: MissionSchedule, pr: Progress) -> list[tuple[int, float, int]]:
+    """(target, predicted end, activities done) for every coming visit, in order."""
+    out = []
+    t, pos = pr.now, pr.position
+    for v in coming(s, pr.seq):
+        if v.first_seq <= pr.seq <= v.waypoint_seq and pr.hold_since is not None and pr.seq == v.waypoint_seq:
+            end = max(pr.hold_since + v.hold, pr.now)      # held longer than planned: at least now
+            out.append((v.target, end, p.done_mask(v.meta.activities, pr.now - pr.hold_since)))
+        else:
+            if v.first_seq <= pr.seq:          # en route: the rest of its path from here
+                pts = [pos] + [q for q, sq in zip(v.path, range(v.first_seq, v.waypoint_seq + 1)) if sq >= pr.seq]
+            else:
+                pts = [pos] + list(v.path)
+            end = t + path_time(pts, p.cruise_speed, p.max_accel) + v.hold
+            out.append((v.target, end, 0))
+        t, pos = out[-1][1], v.position
+    return out
+
+
+@dataclass(frozen=True)
+class Insertion:
+    index: int                      # position among the coming visits
+    finish: float
+    detour: float                   # extra seconds added to the end of the route
+
+
+def best_insertion(p: UavProfile, s: MissionSchedule, pr: Progress, position: Vec3, activities: int,
+                   deadline: float, margin: float = 0.0) -> Insertion | None:
+    """Where the work fits without breaking any of the UAV's own deadlines (its slack), earliest finish.
+    `margin` (<= 0) tightens every deadline, the agent's risk margin, so helping never puts it at risk."""
+    base = forecast(p, s, pr)
+    if any(end > s.visit(t).meta.deadline + margin for t, end, _ in base):
+        return None                              # already late itself: no slack to give
+    vis = coming(s, pr.seq)
+    work = p.work(activities) + p.handover_time
+    holding = pr.hold_since is not None and vis and pr.seq == vis[0].waypoint_seq
+    base_end = base[-1][1] if base else pr.now
+    best: Insertion | None = None
+    for i in range(1 if holding else 0, len(vis) + 1):
+        t0 = base[i - 1][1] if i > 0 else pr.now
+        a = vis[i - 1].position if i > 0 else pr.position
+        fk, _ = flight(p, a, position)
+        finish = t0 + fk + work
+        if finish > deadline + margin:
+            continue
+        t, ok, prev = finish, True, position
+        for v in vis[i:]:
+            fv, _ = flight(p, prev, v.position)
+            t += fv + v.hold
+            if t > v.meta.deadline + margin:
+                ok = False
+                break
+            prev = v.position
+        if ok and (best is None or finish < best.finish):
+            best = Insertion(i, finish, t - base_end if vis[i:] else finish - base_end)
+    return best
+
+
+def quote(p: UavProfile, s: MissionSchedule, pr: Progress, req: HelpRequest, margin: float = 0.0):
+    """(finish, detour) of the best insertion of a requested piece of work, or None if none fits."""
+    ins = best_insertion(p, s, pr, req.position, req.activities, req.deadline, margin)
+    return None if ins is None else (ins.finish, max(0.0, ins.detour))
+
+
+def insert_visit(p: UavProfile, s: MissionSchedule, pr: Progress, meta: TargetMeta,
+                 position: Vec3) -> tuple[MissionSchedule, int]:
+    """The schedule with the work inserted at its best place, and the target to fly to now."""
+    ins = best_insertion(p, s, pr, position, meta.activities, meta.deadline)
+    vis = coming(s, pr.seq)
+    idx = ins.index if ins is not None else len(vis)        # no place fits: do it last (late, but done)
+    done = [v for v in s.visits if v not in vis]
+    prev = vis[idx - 1].position if idx > 0 else pr.position
+    _, path = flight(p, prev, position)
+    new = MissionVisit(meta=meta, position=position, hold=p.work(meta.activities), path=path)
+    rest = list(vis[idx:])
+    if rest:
+        _, path2 = flight(p, position, rest[0].position)
+        rest[0] = replace(rest[0], path=path2)
+    now_target = meta.target if idx == 0 else vis[0].target
+    return replace(s, visits=tuple(done + list(vis[:idx]) + [new] + rest)), now_target
+
+
+def remove_visit(p: UavProfile, s: MissionSchedule, pr: Progress, target: int) -> MissionSchedule:
+    """The schedule without a coming target; the visit after it flies from wherever comes before."""
+    vis = list(s.visits)
+    i = next((k for k, v in enumerate(vis) if v.target == target), None)
+    if i is None:
+        return s
+    current = vis[i].first_seq <= pr.seq <= vis[i].meta_seq
+    del vis[i]
+    if i < len(vis):
+        prev = pr.position if current else (vis[i - 1].position if i > 0 else s.start)
+        _, path = flight(p, prev, vis[i].position)
+        vis[i] = replace(vis[i], path=path)
+    return replace(s, visits=tuple(vis))
