@@ -1,0 +1,173 @@
+"""Our own ground-station code (swarmlink.mavlink.gcs) and raw pymavlink fly several emulated vehicles
+at once over UDP loopback; a seeded lockstep run over real sockets repeats bit for bit."""
+from __future__ import annotations
+
+import socket
+import threading
+import time
+
+import pytest
+
+from emulator import Disturbance, Emulator, EmulatorConfig, Impairment, LockstepClock, RealClock, grid
+from emulator.harness import simple_mission
+from swarmlink.mavlink.gcs import Gcs
+from swarmlink.mavlink.items import mavlink as M
+
+ORIGIN = (47.397742, 8.545594, 488.0)
+
+
+def _free_base(n: int) -> int:
+    """A base port with n free consecutive UDP ports (vehicle k listens on base + k - 1)."""
+    for _ in range(50):
+        probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        probe.bind(("127.0.0.1", 0))
+        base = probe.getsockname()[1]
+        probe.close()
+        if base + n >= 65535:
+            continue
+        socks = []
+        try:
+            for k in range(n):
+                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                socks.append(s)
+                s.bind(("127.0.0.1", base + k))
+            return base
+        except OSError:
+            continue
+        finally:
+            for s in socks:
+                s.close()
+    pytest.skip("no run of free UDP ports")
+
+
+def test_our_gcs_flies_four_vehicles_at_once_on_contiguous_ports():
+    base = _free_base(4)
+    cfg = EmulatorConfig(vehicles=grid(4, spacing=15.0), origin=ORIGIN, base_ports=(base,))
+    emu = Emulator(cfg, clock=RealClock(speed=20.0)).start()
+    results = {}
+
+    def fly(sysid):
+        with Gcs(f"udpout:127.0.0.1:{base + sysid - 1}", target=(sysid, 1)) as g:
+            peer = g.connect(timeout=10)
+            e0, n0 = (sysid - 1) % 2 * 15.0, (sysid - 1) // 2 * 15.0
+            items = simple_mission(ORIGIN, [(e0 + 30.0, n0), (e0 + 30.0, n0 + 20.0)], alt=10.0 + sysid)
+            up = g.upload(items)
+            down = g.download()
+            arm = g.command_long(M.MAV_CMD_COMPONENT_ARM_DISARM, (1,))
+            start = g.command_long(M.MAV_CMD_MISSION_START, (0, 0))
+            results[sysid] = (peer, up, down, arm, start, items)
+
+    threads = [threading.Thread(target=fly, args=(k,)) for k in range(1, 5)]
+    try:
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join(60)
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline:
+            states = emu.states()
+            if all(s["mission_state"] == M.MISSION_STATE_COMPLETE and not s["armed"] for s in states):
+                break
+            time.sleep(0.2)
+    finally:
+        emu.stop()
+    assert emu.error is None
+    assert sorted(results) == [1, 2, 3, 4]
+    for sysid, (peer, up, down, arm, start, items) in results.items():
+        assert up.ok and arm.ok and start.ok, (sysid, up, arm, start)
+        assert [(i.command, i.x, i.y) for i in down[1]] == [(i.command, i.x, i.y) for i in items]
+    for s in states:
+        assert s["mission_state"] == M.MISSION_STATE_COMPLETE and not s["armed"], s
+        assert s["distance"] > 2 * 10 + 30 + 20 - 1
+
+
+class RawGcs:
+    """A bare pymavlink peer on one UDP socket, for exact, lockstep-driven exchanges."""
+
+    def __init__(self, addr):
+        self.addr = addr
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.settimeout(2.0)
+        self.mav = M.MAVLink(None, 255, 190)
+        self.rx = M.MAVLink(None)
+        self.bytes = []
+
+    def send(self, msg):
+        self.sock.sendto(msg.pack(self.mav), self.addr)
+        self.mav.seq = (self.mav.seq + 1) & 255
+
+    def recv_all(self, settle=0.05):
+        out = []
+        self.sock.settimeout(settle)
+        while True:
+            try:
+                data, _ = self.sock.recvfrom(65536)
+            except socket.timeout:
+                return out
+            self.bytes.append(data)
+            out += self.rx.parse_buffer(data) or []
+
+    def wait(self, kind, timeout=5.0):
+        end = time.monotonic() + timeout
+        got = []
+        while time.monotonic() < end:
+            got += self.recv_all(0.05)
+            hits = [m for m in got if m.get_type() == kind]
+            if hits:
+                return hits, got
+        raise AssertionError(f"no {kind}")
+
+    def close(self):
+        self.sock.close()
+
+
+def _lockstep_run(seed: int):
+    cfg = EmulatorConfig(vehicles=grid(3, spacing=10.0), origin=ORIGIN, base_ports=(0,), seed=seed,
+                         impairment=Impairment(loss=0.2, duplicate=0.1),
+                         disturbances=(Disturbance(2, at=3.0, kind="hold", duration=4.0),))
+    emu = Emulator(cfg, clock=LockstepClock()).start()
+    gcs = [RawGcs(emu.address(k)) for k in (1, 2, 3)]
+    try:
+        for k, g in enumerate(gcs, 1):
+            items = simple_mission(ORIGIN, [(40.0, 10.0 * k)], alt=8.0)
+            # a lossy link: repeat each step of the exchange until it gets through (lockstep: time stands still)
+            for _ in range(50):
+                g.send(M.MAVLink_mission_count_message(k, 1, len(items), 0))
+                try:
+                    hits, _ = g.wait("MISSION_REQUEST_INT", 0.3)
+                    break
+                except AssertionError:
+                    continue
+            seq = 0
+            for _ in range(400):
+                g.send(items[seq].to_int_msg(k, 1))
+                got = g.recv_all(0.05)
+                if any(m.get_type() == "MISSION_ACK" for m in got):
+                    break
+                reqs = [m.seq for m in got if m.get_type() == "MISSION_REQUEST_INT"]
+                seq = reqs[-1] if reqs else seq
+            for cmd, params in ((M.MAV_CMD_DO_SET_MODE, (1, 3)), (M.MAV_CMD_COMPONENT_ARM_DISARM, (1,))):
+                p = list(params) + [0] * (7 - len(params))
+                for _ in range(50):
+                    g.send(M.MAVLink_command_long_message(k, 1, cmd, 0, *p))
+                    if any(m.get_type() == "COMMAND_ACK" and m.command == cmd for m in g.recv_all(0.05)):
+                        break
+        for g in gcs:
+            g.recv_all(0.05)
+        emu.advance(40.0)
+        states = [emu.state(k) for k in (1, 2, 3)]
+    finally:
+        for g in gcs:
+            g.close()
+        emu.stop()
+    assert emu.error is None
+    return [(s["position"], s["mission_seq"], s["mission_state"], s["battery"], s["events"]) for s in states]
+
+
+def test_seeded_lockstep_run_over_udp_is_repeatable():
+    a = _lockstep_run(11)
+    b = _lockstep_run(11)
+    assert a == b
+    assert all(s[2] == M.MISSION_STATE_COMPLETE for s in a), a
+    assert any("Disturbance: holding 4 s" in e for e in a[1][4])
