@@ -8,6 +8,7 @@ transport Driver; all protocol behaviour lives in those machines.
         r, items = g.download(0); r = g.clear(0); r = g.set_current(3)
         cr = g.command_long(MAV_CMD_..., (p1, ...))       # -> command_client.CommandResult
         msg = g.request_message(M.MAVLINK_MSG_ID_AUTOPILOT_VERSION, "AUTOPILOT_VERSION")
+        reply = g.exchange(msg, ("MISSION_ACK", "MISSION_REQUEST_INT"), timeout=1)   # raw probes
         msg = g.wait_for("MISSION_CURRENT", timeout=2)    # the next one received after the call
 """
 from __future__ import annotations
@@ -137,6 +138,27 @@ class Gcs:
             for m in self.tap.recent:
                 if m.get_type() == msg_type and (self.target is None or m.get_srcSystem() == self.target[0]) \
                         and where(m):
+                    got.append(m)
+                    return True
+            return False
+        self.driver.run_until(check, timeout)
+        return got[0] if got else None
+
+    def send(self, msg) -> None:
+        """Send one raw message (probes that step outside the protocol machines)."""
+        self.conn.send(msg)
+
+    def exchange(self, msg, reply_types, timeout: float = 1.5, where=lambda m: True):
+        """Send `msg` (None: send nothing) and return the first reply of one of `reply_types`, or None."""
+        types = (reply_types,) if isinstance(reply_types, str) else tuple(reply_types)
+        self.tap.recent.clear()
+        if msg is not None:
+            self.conn.send(msg)
+        got = []
+
+        def check():
+            for m in self.tap.recent:
+                if m.get_type() in types and m.get_srcSystem() == self.target[0] and where(m):
                     got.append(m)
                     return True
             return False
