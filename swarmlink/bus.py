@@ -26,6 +26,10 @@ from swarmlink.bus_messages import DecodeError
 
 log = logging.getLogger("swarmlink.bus")
 
+import zenoh as _zenoh  # noqa: E402  (after the docstring imports: the one Zenoh dependency here)
+
+_BLOCK, _DROP = _zenoh.CongestionControl.BLOCK, _zenoh.CongestionControl.DROP
+
 MessageCallback = Callable[[str, Any], None]
 RawCallback = Callable[[str, bytes], None]
 
@@ -109,15 +113,20 @@ class Bus:
             self._loss, self._rng = loss, random.Random(loss.seed)
 
     # -- publishing ----------------------------------------------------------------------------
-    def publish(self, key: str, msg: Any) -> bool:
-        """Encode and put a registered message; False if loss injection dropped it."""
-        return self.publish_raw(key, bus_messages.encode(msg))
+    def publish(self, key: str, msg: Any, *, droppable: bool = False) -> bool:
+        """Encode and put a registered message; False if loss injection dropped it.
 
-    def publish_raw(self, key: str, payload: bytes, *, lossy: bool = True) -> bool:
+        droppable=True lets Zenoh drop the sample under congestion instead of blocking the caller
+        (right for periodic state, where the next sample supersedes it); the default blocks, so a
+        collaboration message is never lost to a full queue."""
+        return self.publish_raw(key, bus_messages.encode(msg), droppable=droppable)
+
+    def publish_raw(self, key: str, payload: bytes, *, lossy: bool = True, droppable: bool = False) -> bool:
         if lossy and self._drop(self._loss.outgoing):
             self._count("dropped_out")
             return False
-        self.session.put(key, payload, express=True)
+        self.session.put(key, payload, express=True,
+                         congestion_control=_DROP if droppable else _BLOCK)
         self._count("published")
         return True
 

@@ -7,6 +7,11 @@
     swarm/<mission>/collab/award/<req>        CollabAward
     swarm/<mission>/collab/ack/<req>/<id>     CollabAck from helper <id>
     swarm/<mission>/collab/done/<req>         CollabDone
+    swarm/<mission>/collab/to/<uav>/<kind>/<req>/<from>
+                                              the same offers/acks addressed to one UAV (collab_to),
+                                              so a requester's inbox (collab_inbox) is all it needs:
+                                              with collab/** every agent decodes every peer's offer,
+                                              N^2 deliveries per round (see bench/bus.py)
     swarm/<mission>/gcs/plan                  GcsPlan
     swarm/<mission>/gcs/command/<id>          GcsCommand to UAV <id> (0 = all)
     swarm/<mission>/gcs/status                GcsStatus
@@ -61,6 +66,24 @@ def collab(mission: str, kind: str, request_id: str = "*", uav: int | str | None
     if uav is not None:
         k += f"/{chunk(uav) if uav != '*' else '*'}"
     return k
+
+
+def collab_to(mission: str, to: int | str, kind: str, request_id: str, uav: int | str) -> str:
+    """A point-to-point collaboration message (offer or ack) addressed to UAV `to`."""
+    if kind not in ("offer", "ack"):
+        raise ValueError(f"only offers and acks are addressed, not {kind!r}")
+    return f"{mission_prefix(mission)}/collab/to/{chunk(to)}/{kind}/{chunk(request_id)}/{chunk(uav)}"
+
+
+def collab_inbox(mission: str, uav: int | str) -> str:
+    """Everything addressed to one UAV."""
+    return f"{mission_prefix(mission)}/collab/to/{chunk(uav)}/**"
+
+
+def collab_broadcast(mission: str) -> tuple[str, ...]:
+    """What every agent hears: requests, awards, done (not other agents' offers and acks)."""
+    p = f"{mission_prefix(mission)}/collab"
+    return (f"{p}/request/*", f"{p}/award/*", f"{p}/done/*")
 
 
 def collab_all(mission: str) -> str:
