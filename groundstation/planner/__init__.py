@@ -17,11 +17,12 @@ from groundstation.planner.evaluator import check, cost_of, evaluate, route_kern
 from groundstation.planner.instance import FLEX_K, Instance, build
 from groundstation.planner.types import (OBJECTIVES, SOLVERS, InfeasibleError, Plan, PlanError, Route,
                                          Visit)
+from groundstation.planner.replan import FleetState
 from groundstation.scenario import Scenario
 
 __all__ = ["plan", "replan", "check", "evaluate", "build", "default_budget", "Plan", "Route", "Visit",
            "PlanError", "InfeasibleError", "Instance", "OBJECTIVES", "SOLVERS", "FLEX_K", "routes_of",
-           "route_kernel", "cost_of", "solve"]
+           "route_kernel", "cost_of", "solve", "FleetState", "DEFAULT_BETA", "DEFAULT_GAMMA"]
 
 DEFAULT_BETA = 0.1     # weighted cost: 1 m of flight weighs 0.1 s of lateness
 DEFAULT_GAMMA = 0.5    # weighted cost: 1 s of flexibility is worth 0.5 s of lateness
@@ -84,6 +85,7 @@ def ann_key(ann, routes: list[list[int]]) -> tuple:
     return ann._key(T, ann._cost(D, E, T, F, sum(s[1] for s in st)))
 
 
-def replan(scenario: Scenario, state, **kw) -> Plan:
+def replan(scenario: Scenario, state: FleetState, **kw) -> Plan:
+    """Re-plan from `state` (FleetState): committed work first, the rest re-allocated. See replan.py."""
     from groundstation.planner.replan import replan as _replan
     return _replan(scenario, state, **kw)

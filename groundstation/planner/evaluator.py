@@ -154,7 +154,7 @@ def evaluate(inst: Instance, routes: Sequence[Sequence[int]], waits: Sequence[fl
                 iterations=iterations, best_at=best_at, runtime_s=runtime_s, gap=gap,
                 cost=cost_of(objective, makespan, dist, tard, flex, alpha, beta, gamma),
                 status=status or ("feasible" if feasible else "infeasible"), seed=seed,
-                unassigned=tuple(unassigned))
+                unassigned=tuple(unassigned), instance=inst)
 
 
 def routes_of(plan: Plan, inst: Instance) -> tuple[list[list[int]], np.ndarray]:
@@ -170,8 +170,16 @@ def routes_of(plan: Plan, inst: Instance) -> tuple[list[list[int]], np.ndarray]:
     return routes, waits
 
 
-def check(plan: Plan, where: Scenario | Instance) -> None:
-    """Raise PlanError on any inconsistency between a plan, its scenario and the formulas above."""
+def check(plan: Plan, where: Scenario | Instance | None = None) -> None:
+    """Raise PlanError on any inconsistency between a plan, its scenario and the formulas above.
+
+    `where`: the scenario planned from mission start, or the Instance (default: the one the plan
+    was scored on, which is what a re-planned plan needs).
+    """
+    if where is None:
+        if not isinstance(plan.instance, Instance):
+            raise PlanError("plan check failed: no scenario given and the plan carries no instance")
+        where = plan.instance
     inst = where if isinstance(where, Instance) else build(where)
 
     def bad(msg: str) -> None:

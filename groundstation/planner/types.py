@@ -80,6 +80,7 @@ class Plan:
     status: str = ""                 # optimal | feasible | infeasible | time_limit | heuristic
     seed: int = 0
     unassigned: tuple[int, ...] = field(default=())   # targets no UAV could take (re-planning only)
+    instance: object = field(default=None, repr=False, compare=False)   # the arrays it was scored on
 
     def route(self, uav: int) -> Route:
         for r in self.routes:
