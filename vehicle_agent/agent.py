@@ -56,7 +56,11 @@ class VehicleAgent:
         q1, s1 = bus.inbox(bus_keys.collab_all(self.mission), COLLAB_TYPES)
         q2, s2 = bus.inbox(f"{bus_keys.mission_prefix(self.mission)}/uav/*/event", COLLAB_TYPES)
         q3, s3 = bus.inbox(bus_keys.gcs(self.mission, "plan"), (GcsPlan,))
-        self._queues, self._subs = (q1, q2, q3), [s1, s2, s3]
+        q4, s4 = bus.inbox(bus_keys.all_states(self.mission), (UavState,))
+        self._queues, self._subs = (q1, q2, q3, q4), [s1, s2, s3, s4]
+        self._saw_takeoff = False              # watched the mission start (else: joined it late)
+        self._past_takeoff: float | None = None
+        self._started_wall = wall()
         # autopilot view
         self.sim_s: float | None = None
         self._sim_wall = 0.0
@@ -65,6 +69,7 @@ class VehicleAgent:
         self.total = -1
         self.hold_since: float | None = None
         self.items: list = []
+        self._unadopted: list | None = None    # downloaded before the first MISSION_CURRENT
         self.schedule: MissionSchedule | None = None
         self.flavor = None
         self.fsm: CollabFSM | None = None
@@ -158,13 +163,21 @@ class VehicleAgent:
             if msg.seq != self.seq:
                 self.hold_since = None
             self.seq = msg.seq
+            if self._unadopted is not None:
+                self._adopt(self._unadopted)
             if self._op is None and msg.total != self.total and msg.total != len(self.items):
                 self._want_download = True
             self.total = msg.total
-            if self.mission_start is None and self.sim_s is not None and self.schedule is not None:
-                takeoff = 1 if self.flavor is not None and self.flavor.home_item else 0
-                if self.seq > takeoff:
-                    self.mission_start = self.sim_s
+            takeoff = 0 if self.flavor is not None and not self.flavor.home_item else 1
+            if self.seq <= takeoff:
+                self._saw_takeoff = True
+            elif self._past_takeoff is None and self.sim_s is not None:
+                self._past_takeoff = self.sim_s
+            # mission time 0 = the UAV at its start, past the take-off; a late joiner (agent restarted
+            # mid-mission) that hears neither the plan nor a peer for 10 s falls back to "now"
+            if self.mission_start is None and self._past_takeoff is not None and \
+                    (self._saw_takeoff or self.wall() - self._started_wall > 10.0):
+                self.mission_start = self._past_takeoff
         elif t == "MISSION_ITEM_REACHED":
             now = self.mission_time()
             if self.schedule is not None and now is not None:
@@ -207,6 +220,10 @@ class VehicleAgent:
 
     def _adopt(self, items: list) -> None:
         """A mission read from the autopilot: decode it and (re)build the FSM from its coming visits."""
+        if items and self.seq < 0:                  # which visits are done needs MISSION_CURRENT first
+            self._unadopted = items
+            return
+        self._unadopted = None
         if not items:
             self.items, self.schedule = [], None
             self._want_download, self._next_download = True, self.wall() + 1.0
@@ -266,14 +283,29 @@ class VehicleAgent:
             s = predict.remove_visit(self.p, s, pr, a.target)
         items = encode(s, self.p.origin, self.flavor)
         s = decode(items, self.p.origin, self.flavor)
-        seq = None
         if now_target == -1:
             seq = len(items) - 1
         elif now_target is not None:
             seq = s.visit(now_target).first_seq
+        else:                            # keep flying the same item, wherever it moved to
+            seq = self._same_place(s, len(items), pr.seq)
         self._op, self._op_kind = self.client.upload(items), "upload"
         self._op_edit = {"items": items, "schedule": s, "seq": seq, "action": a,
                          "req_id": a.req_id if isinstance(a, InsertWork) and a.reason == "award" else ""}
+
+    def _same_place(self, new: MissionSchedule, n_items: int, seq: int) -> int | None:
+        """The seq in the edited mission of the item the vehicle flies now (None: unchanged)."""
+        old = self.schedule
+        v = old.at_seq(seq)
+        if v is not None:
+            try:
+                nv = new.visit(v.target)
+            except KeyError:
+                return None
+            return min(nv.first_seq + (seq - v.first_seq), nv.meta_seq)
+        if old.visits and seq > old.visits[-1].meta_seq:          # return path or end: same distance from the end
+            return max(0, n_items - (len(self.items) - seq))
+        return seq
 
     # -- FSM -----------------------------------------------------------------------------------
     def _estimate(self, req, now: float):
@@ -295,6 +327,12 @@ class VehicleAgent:
             self._act(self.fsm.handle(Forecast(ends), now), now)
 
     def _bus_message(self, m: Any) -> None:
+        if isinstance(m, UavState):
+            # a late joiner (restarted mid-mission) takes mission time from a peer: clocks that run at
+            # the same rate (real time, or one emulator's accelerated clock) differ only by an offset
+            if m.uav != self.uav and self.mission_start is None and not self._saw_takeoff and self.sim_s is not None:
+                self.mission_start = self.sim_now() - m.time
+            return
         if isinstance(m, GcsPlan):
             start = m.plan.get("mission_start") if isinstance(m.plan, dict) else None
             if isinstance(start, (int, float)):

@@ -110,7 +110,7 @@ def profile(s: sc.Scenario, uid: int) -> UavProfile:
                       mission=s.mission.name)
 
 
-def fly(collab: bool, bus_loss: float = 0.0, sim_limit: float = 160.0) -> dict:
+def fly(collab: bool, bus_loss: float = 0.0, sim_limit: float = 160.0, restart_helper: bool = False) -> dict:
     s = sc.loads(SCENARIO)
     inst = build(s)
     idx = {t: i for i, t in enumerate(inst.target_ids)}
@@ -121,17 +121,19 @@ def fly(collab: bool, bus_loss: float = 0.0, sim_limit: float = 160.0) -> dict:
     hub = Bus(hub_session, name="hub")
     buses, agents, gcss = [], [], []
     done: dict[int, TargetDone] = {}
-    seen = {"requests": 0, "granted": 0, "transitions": []}
+    seen = {"requests": 0, "granted": 0, "transitions": [], "done_count": {}, "helper": None, "restarted": None}
     lock = threading.Lock()
 
     def on_msg(key, m):
         with lock:
             if isinstance(m, TargetDone):
                 done.setdefault(m.target, m)
+                seen["done_count"][m.target] = seen["done_count"].get(m.target, 0) + 1
             elif isinstance(m, HelpRequest):
                 seen["requests"] += 1
             elif isinstance(m, HelpAck) and m.accepted:
                 seen["granted"] += 1
+                seen["helper"] = seen["helper"] or m.helper
             elif isinstance(m, Transition):
                 seen["transitions"].append(m)
 
@@ -155,6 +157,16 @@ def fly(collab: bool, bus_loss: float = 0.0, sim_limit: float = 160.0) -> dict:
         t_end = time.monotonic() + sim_limit / SPEED + 30
         while time.monotonic() < t_end and len(done) < len(s.targets):
             time.sleep(0.05)
+            h = seen["helper"]
+            if restart_helper and h is not None and seen["restarted"] is None:
+                # the helper's agent dies right after taking the work over; a new one reads the
+                # mission (with the work and its epoch) back from the autopilot and carries on
+                seen["restarted"] = h
+                k = next(i for i, a in enumerate(agents) if a.uav == h)
+                agents[k].stop()
+                host, port = emu.address(h)
+                agents[k] = VehicleAgent(profile(s, h), f"udpout:{host}:{port}", buses[k], collab=collab,
+                                         config=FSM).start()
             if emu.error is not None:
                 raise emu.error
         errors = sum(a.errors for a in agents)
@@ -196,3 +208,12 @@ def test_collaboration_with_20_percent_bus_loss(runs):
     assert sorted(r["done"]) == [1, 2, 3, 4], r
     assert r["late"] == [], r
     assert r["holder"][2] != 1
+
+
+def test_helper_agent_restart_after_handover(runs):
+    r = fly(collab=True, restart_helper=True)
+    assert r["restarted"] is not None
+    assert sorted(r["done"]) == [1, 2, 3, 4], r
+    assert r["done_count"][2] == 1                               # done once, by the helper
+    assert r["holder"][2] == r["restarted"] and r["done"][2].epoch >= 1
+    assert r["late"] == [], r
