@@ -16,7 +16,7 @@ that was counted as lost and is now credited back; a repeat of the last seq is a
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 from .items import mavlink
 
@@ -74,7 +74,7 @@ class Link:
         self.base_mode = self.custom_mode = 0
         self.system_status = mavlink.MAV_STATE_ACTIVE
         self._next_hb: float | None = None
-        self._peers: dict[tuple[int, int], Peer] = {}
+        self._peers: dict[tuple[int, int], _State] = {}
         self._events: list = []
 
     def set_status(self, *, base_mode: int | None = None, custom_mode: int | None = None,
@@ -91,10 +91,10 @@ class Link:
                                                  self.system_status, 3)
 
     def poll(self, now: float) -> list:
-        for key, p in self._peers.items():
-            if not p.is_lost and now - p.last_heard > self.lost_after:
-                self._peers[key] = p = replace(p, is_lost=True)
-                self._events.append(PeerLost(p))
+        for st in self._peers.values():
+            if not st.is_lost and now - st.last_heard > self.lost_after:
+                st.is_lost = True
+                self._events.append(PeerLost(st.snapshot()))
         if self._next_hb is None or now >= self._next_hb:
             # keep a steady cadence; if we fell far behind (a stalled loop), restart from now
             base = self._next_hb if self._next_hb is not None and now - self._next_hb < self.heartbeat_interval else now
@@ -103,51 +103,80 @@ class Link:
         return []
 
     def handle(self, msg, now: float) -> list:
+        """Hot path (every message of every peer): mutate a private record, snapshot on request."""
         key = (msg.get_srcSystem(), msg.get_srcComponent())
         if key == (self.sysid, self.compid):
             return []
-        p = self._peers.get(key) or Peer(*key, first_heard=now)
-        p = _count_seq(p, msg.get_seq())
-        p = replace(p, last_heard=now)
-        was_lost = p.is_lost
+        st = self._peers.get(key)
+        if st is None:
+            st = self._peers[key] = _State(key[0], key[1], first_heard=now)
+        st.count_seq(msg.get_seq())
+        st.last_heard = now
         if msg.get_type() == "HEARTBEAT":
-            first = p.last_heartbeat is None
-            p = replace(p, mav_type=msg.type, autopilot=msg.autopilot, base_mode=msg.base_mode,
-                        custom_mode=msg.custom_mode, system_status=msg.system_status, last_heartbeat=now)
+            first = st.last_heartbeat is None
+            st.mav_type, st.autopilot, st.base_mode = msg.type, msg.autopilot, msg.base_mode
+            st.custom_mode, st.system_status, st.last_heartbeat = msg.custom_mode, msg.system_status, now
             if first:
-                self._events.append(PeerFound(p))
-        if was_lost:
-            p = replace(p, is_lost=False)
-            self._events.append(PeerRegained(p))
-        self._peers[key] = p
+                self._events.append(PeerFound(st.snapshot()))
+        if st.is_lost:
+            st.is_lost = False
+            self._events.append(PeerRegained(st.snapshot()))
         return []
 
     def peers(self) -> list[Peer]:
-        return list(self._peers.values())
+        return [st.snapshot() for st in self._peers.values()]
 
     def peer(self, sysid: int, compid: int) -> Peer | None:
-        return self._peers.get((sysid, compid))
+        st = self._peers.get((sysid, compid))
+        return st.snapshot() if st else None
 
     def alive(self, sysid: int, compid: int, now: float) -> bool:
-        p = self._peers.get((sysid, compid))
-        return p is not None and now - p.last_heard <= self.lost_after
+        st = self._peers.get((sysid, compid))
+        return st is not None and now - st.last_heard <= self.lost_after
 
     def loss(self, sysid: int, compid: int) -> float:
-        p = self._peers.get((sysid, compid))
-        return p.loss if p else 0.0
+        st = self._peers.get((sysid, compid))
+        return st.snapshot().loss if st else 0.0
 
     def pop_events(self) -> list:
         ev, self._events = self._events, []
         return ev
 
 
-def _count_seq(p: Peer, seq: int) -> Peer:
-    if p.last_seq is None:
-        return replace(p, last_seq=seq, received=p.received + 1)
-    d = (seq - p.last_seq) & 0xFF
-    if d == 0:
-        return replace(p, duplicates=p.duplicates + 1)
-    if d < 128:
-        return replace(p, last_seq=seq, received=p.received + 1, lost=p.lost + d - 1)
-    # a late packet (reordered): it was counted lost when the gap opened
-    return replace(p, received=p.received + 1, lost=max(0, p.lost - 1))
+@dataclass(slots=True)
+class _State:
+    """The mutable record behind a Peer snapshot."""
+    sysid: int
+    compid: int
+    mav_type: int | None = None
+    autopilot: int | None = None
+    base_mode: int = 0
+    custom_mode: int = 0
+    system_status: int = 0
+    first_heard: float = 0.0
+    last_heard: float = 0.0
+    last_heartbeat: float | None = None
+    received: int = 0
+    lost: int = 0
+    duplicates: int = 0
+    last_seq: int | None = None
+    is_lost: bool = False
+
+    def snapshot(self) -> Peer:
+        return Peer(*(getattr(self, f) for f in _FIELDS))
+
+    def count_seq(self, seq: int) -> None:
+        if self.last_seq is None:
+            self.last_seq, self.received = seq, self.received + 1
+            return
+        d = (seq - self.last_seq) & 0xFF
+        if d == 0:
+            self.duplicates += 1
+        elif d < 128:
+            self.last_seq, self.received, self.lost = seq, self.received + 1, self.lost + d - 1
+        else:  # a late packet (reordered): it was counted lost when the gap opened
+            self.received += 1
+            self.lost = max(0, self.lost - 1)
+
+
+_FIELDS = tuple(f for f in Peer.__dataclass_fields__)

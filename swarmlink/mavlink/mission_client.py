@@ -69,7 +69,7 @@ class MissionClient:
     # ---- operations -------------------------------------------------------------------------------
     def upload(self, items: Sequence[MissionItem], mission_type: int = 0, progress=None) -> Operation:
         items = tuple(i if i.mission_type == mission_type else _retype(i, mission_type) for i in items)
-        items = tuple(i.with_seq(k) for k, i in enumerate(items))
+        items = tuple(i if i.seq == k else i.with_seq(k) for k, i in enumerate(items))
         return self._add(_Upload(self, Operation("upload", mission_type, on_progress=progress), items))
 
     def download(self, mission_type: int = 0, progress=None) -> Operation:

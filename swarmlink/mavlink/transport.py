@@ -52,22 +52,28 @@ class Connection:
         return out
 
     def _drain(self) -> list:
+        """Read what the OS has (mavutil's recv keeps udpin's reply-to bookkeeping) and parse it with the
+        connection's pymavlink codec (which checks signatures when a key is set)."""
         out = []
-        while True:
+        mav = self.conn.mav
+        for _ in range(10000):
             try:
-                m = self.conn.recv_msg()
-            except (OSError, ValueError) as e:  # a closed socket, a device that went away, garbage
-                if isinstance(e, OSError) and not out:
-                    raise TransportError(f"{self.address}: {e}") from e
-                self.bad_data += 1
+                data = self.conn.recv(4096)
+            except OSError as e:
+                raise TransportError(f"{self.address}: {e}") from e
+            if not data:
                 break
-            if m is None:
-                return out
-            if m.get_type() in ("BAD_DATA", "UNKNOWN") or m.get_msgId() < 0:
+            try:
+                msgs = mav.parse_buffer(data) or ()
+            except Exception:  # noqa: BLE001  pymavlink raises assorted errors on garbage
                 self.bad_data += 1
                 continue
-            self.received += 1
-            out.append(m)
+            for m in msgs:
+                if m.get_msgId() < 0 or m.get_type() == "BAD_DATA" or m.get_type().startswith("UNKNOWN"):
+                    self.bad_data += 1
+                else:
+                    out.append(m)
+        self.received += len(out)
         return out
 
     def close(self) -> None:

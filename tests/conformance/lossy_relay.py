@@ -86,3 +86,20 @@ class LossyRelay:
 
     def __exit__(self, *exc):
         self.stop()
+
+
+if __name__ == "__main__":  # pragma: no cover  (the bench runs one as its own process)
+    import argparse
+    ap = argparse.ArgumentParser(description="lossy UDP relay to 127.0.0.1:VEHICLE_PORT; prints its own port")
+    ap.add_argument("vehicle_port", type=int)
+    ap.add_argument("--loss", type=float, default=0.3)
+    ap.add_argument("--dup", type=float, default=0.0)
+    ap.add_argument("--jitter", type=float, default=0.0)
+    ap.add_argument("--seed", type=int, default=0)
+    a = ap.parse_args()
+    r = LossyRelay(a.vehicle_port, loss=a.loss, dup=a.dup, jitter=a.jitter, seed=a.seed)
+    print(r.port, flush=True)
+    try:
+        r._run()
+    except KeyboardInterrupt:
+        pass

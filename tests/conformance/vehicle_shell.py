@@ -5,13 +5,11 @@ MissionServer over a real socket - HEARTBEAT as an ArduPilot copter, AUTOPILOT_V
 capability on MAV_CMD_REQUEST_MESSAGE, MISSION_CURRENT at 1 Hz, DO_SET_MISSION_CURRENT, arm/disarm.
 
     shell = VehicleShell().start(); shell.address  -> "udpout:127.0.0.1:PORT" for a client; shell.stop()
-    python tests/conformance/vehicle_shell.py [PORT]    # run one in the foreground (bench, manual tests)
+    python tests/conformance/vehicle_shell.py [PORT] [--item-timeout S] [--retries N]   # foreground (bench)
 """
 from __future__ import annotations
 
-import sys
 import threading
-import time
 
 from swarmlink.mavlink.command_server import CommandReply, CommandServer
 from swarmlink.mavlink.items import mavlink as M
@@ -104,8 +102,15 @@ class VehicleShell:
         self.stop()
 
 
-if __name__ == "__main__":  # pragma: no cover
-    shell = VehicleShell(int(sys.argv[1]) if len(sys.argv) > 1 else 0)
+def main(argv=None) -> None:
+    import argparse
+    ap = argparse.ArgumentParser(description="one MAVLink vehicle shell on udpin:127.0.0.1:PORT; prints the port")
+    ap.add_argument("port", type=int, nargs="?", default=0)
+    ap.add_argument("--item-timeout", type=float, default=0.25)
+    ap.add_argument("--retries", type=int, default=5)
+    ap.add_argument("--capacity", type=int, default=1000)
+    a = ap.parse_args(argv)
+    shell = VehicleShell(a.port, item_timeout=a.item_timeout, retries=a.retries, capacity=a.capacity)
     print(shell.port, flush=True)
     try:
         while True:
@@ -113,5 +118,8 @@ if __name__ == "__main__":  # pragma: no cover
     except KeyboardInterrupt:
         pass
     finally:
-        time.sleep(0)
         shell.conn.close()
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()
