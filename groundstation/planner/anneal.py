@@ -183,20 +183,26 @@ class Annealer:
                 E = max(s[1] for s in st)
                 cur = self._cost(D, E, T, F, Esum)
             hot = t0 * (1.0 if run == 0 else 0.3)
-            run_iters = None if max_iter is None else max(1, max_iter // runs)
+            run_iters = None if max_iter is None else \
+                max_iter // runs + (max_iter % runs if run == runs - 1 else 0)
             run_time = None if time_limit is None else time_limit / runs
             r_start, r_it = now, 0
             temp = hot
             while True:
+                if run_iters is not None:
+                    if r_it >= run_iters:
+                        break
+                    if r_it % check_every == 0:
+                        temp = hot * (t_end / hot) ** (r_it / run_iters)
                 if r_it % check_every == 0:
                     now = clock()
-                    if run_iters is not None:
-                        frac = r_it / run_iters
-                    else:
-                        frac = (now - r_start) / run_time if run_time else 1.0
-                    if frac >= 1.0 or (time_limit is not None and now - t_start >= time_limit):
+                    if time_limit is not None and now - t_start >= time_limit:
                         break
-                    temp = hot * (t_end / hot) ** frac
+                    if run_iters is None:
+                        frac = (now - r_start) / run_time if run_time else 1.0
+                        if frac >= 1.0:
+                            break
+                        temp = hot * (t_end / hot) ** frac
                 ch, wc = self._propose()
                 c2, new_st, nD, nT, nF, nE = self._trial(ch, wc, st, D, T, F, Esum)
                 it += 1

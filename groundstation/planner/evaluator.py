@@ -6,7 +6,8 @@ Model (design.md section 1, the paper's eqs. 1-12, written down once):
   assess take its type's fixed times W_m: start_j = arrival_j + w_j, end_j = start_j + W_m.
 - Distance = flight distance (around obstacles); the leg home counts only for mission end
   "return", which also ends that UAV's time there.
-- Tardiness = sum over targets of max(0, end - deadline) (the paper's penalty term, clamped).
+- Tardiness = sum over targets of max(0, end - deadline) (the paper's penalty term, clamped);
+  an end less than LATE_TOL = 1 ms past its deadline counts as on time.
 - Slack before target j: raw_j = min over k >= j (in the same route) of
   (deadline_k - end_k + sum of waits strictly between j and k), latest_start_j = start_j + raw_j,
   slack_j = max(0, w_j + raw_j): delay before j first eats j's own wait, then the later waits.
@@ -30,6 +31,7 @@ from groundstation.scenario import Scenario
 from swarmlink.flightmodel import segments_blocked
 
 TOL = 1e-6
+LATE_TOL = 1e-3   # s: an end within 1 ms of its deadline is on time (and adds no tardiness)
 
 
 def cost_of(objective: str, makespan: float, distance: float, tardiness: float, flex: float,
@@ -74,7 +76,7 @@ def route_kernel(inst: Instance, m: int, seq: Sequence[int], waits: Sequence[flo
                     if o > 0.0:
                         flex += o
         t = s + work
-        if t > dl[j]:
+        if t > dl[j] + LATE_TOL:
             tard += t - dl[j]
         prev = j
     if inst.returns and len(seq):
@@ -141,8 +143,8 @@ def evaluate(inst: Instance, routes: Sequence[Sequence[int]], waits: Sequence[fl
             if with_paths:
                 home = inst.oracle.path(inst.pos[prev], inst.scenario.uav(uid).start)[1:]
         lt = a["end"] - a["dl"]
-        tard += float(np.maximum(lt, 0.0).sum())
-        late.extend(inst.target_ids[j] for j, x in zip(seq, lt) if x > TOL)
+        tard += float(lt[lt > LATE_TOL].sum())
+        late.extend(inst.target_ids[j] for j, x in zip(seq, lt) if x > LATE_TOL)
         dist += rd
         ends.append(rend)
         out.append(Route(uav=uid, targets=tuple(inst.target_ids[j] for j in seq), schedule=tuple(visits),

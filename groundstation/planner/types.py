@@ -47,7 +47,7 @@ class Visit:
 
     @property
     def late(self) -> bool:
-        return self.end > self.deadline + 1e-6
+        return self.end > self.deadline + 1e-3
 
 
 @dataclass(frozen=True)
