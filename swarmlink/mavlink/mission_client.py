@@ -153,8 +153,10 @@ class _Work:
         self.started = True
         return self.send(self.first(), now, self.c.timeout, self.expect)
 
-    def send(self, msgs: list, now: float, wait: float, waiting_for: str) -> list:
-        self.last, self.wait, self.deadline, self.waiting_for = msgs, wait, now + wait, waiting_for
+    def send(self, msgs: list, now: float, wait: float, waiting_for: str, keep_deadline: bool = False) -> list:
+        self.last, self.wait, self.waiting_for = msgs, wait, waiting_for
+        if not keep_deadline:
+            self.deadline = now + wait
         return list(msgs)
 
     def progressed(self) -> None:
@@ -203,6 +205,7 @@ class _Upload(_Work):
         return [mavlink.MAVLink_mission_count_message(*self.c.target, len(self.items), self.op.mission_type)]
 
     def at_item(self):
+        """The item a failure is about: the last one sent (a vehicle's NACK replaces the next request)."""
         return max(self.highest, 0) if self.items else None
 
     def on_message(self, msg, now):
@@ -212,18 +215,21 @@ class _Upload(_Work):
                 self.finish(Result(PROTOCOL_ERROR, f"upload: vehicle requested item {msg.seq} of "
                                                    f"{len(self.items)}", item=msg.seq))
                 return [self.c._ack(mavlink.MAV_MISSION_INVALID_SEQUENCE, self.op.mission_type)]
-            if msg.seq > self.highest:
+            fresh = msg.seq > self.highest
+            if fresh:
                 self.highest = msg.seq
                 self.progressed()
                 self.set_progress(msg.seq / len(self.items))
             it = self.items[msg.seq]
             m = it.to_int_msg(*self.c.target) if kind == "MISSION_REQUEST_INT" else it.to_float_msg(*self.c.target)
             last = msg.seq == len(self.items) - 1
+            # a re-request is answered but does not extend the wait: a vehicle stuck re-requesting still times out
             return self.send([m], now, self.c.timeout if last else self.c.item_timeout,
-                             "final ACK" if last else f"MISSION_REQUEST for item {msg.seq + 1}")
+                             "final ACK" if last else f"MISSION_REQUEST for item {msg.seq + 1}", keep_deadline=not fresh)
         if kind == "MISSION_ACK" and self.mine(msg):
             if msg.type != mavlink.MAV_MISSION_ACCEPTED:
-                self.nack(msg, f" at item {self.at_item()}" if self.items else "")
+                self.nack(msg, f" for item {self.highest}" if self.highest >= 0 else
+                          f" to MISSION_COUNT ({len(self.items)} items)")
             elif self.highest == -1 and self.items:
                 return []  # a stale ACK of an earlier transfer (delayed or duplicated by the link)
             elif self.highest == len(self.items) - 1:

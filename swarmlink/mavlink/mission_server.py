@@ -219,9 +219,10 @@ class MissionServer:
     def _deny(self, op: str, mission_type: int) -> int | None:
         return self.policy(op, mission_type) if self.policy else None
 
-    def _request(self, now: float) -> list:
+    def _request(self, now: float, keep_deadline: bool = False) -> list:
         up = self._up
-        up.deadline = now + self.item_timeout
+        if not keep_deadline:
+            up.deadline = now + self.item_timeout
         cls = mavlink.MAVLink_mission_request_message if up.use_float else mavlink.MAVLink_mission_request_int_message
         return [cls(up.partner[0], up.partner[1], len(up.items), up.mission_type)]
 
@@ -280,12 +281,12 @@ class MissionServer:
             return [self._ack(src, mavlink.MAV_MISSION_DENIED, self._mtype(msg))]
         if self._mtype(msg) != up.mission_type:
             self.violations += 1
-            return self._request(now)
+            return self._request(now, keep_deadline=True)
         if msg.seq >= up.count:
             self._abort()
             return [self._ack(src, mavlink.MAV_MISSION_INVALID_SEQUENCE, up.mission_type)]
         if msg.seq != len(up.items):  # duplicate or out of sequence: drop, ask again for the expected one
-            return self._request(now)
+            return self._request(now, keep_deadline=True)  # (the timeout still runs: no livelock)
         code = self._check(msg)
         if code is not None:
             self._abort()

@@ -116,6 +116,15 @@ def test_error_ack_at_item(at):  # MockLink: error ACK at item 0 / item 1
     c.handle(ack(M.MAV_MISSION_NO_SPACE), 0)
     assert op.result.status == NACK and op.result.mission_result == M.MAV_MISSION_NO_SPACE
     assert "MAV_MISSION_NO_SPACE" in op.result.message and op.result.item == at
+    assert f"for item {at}" in op.result.message
+
+
+def test_nack_to_count_names_it():
+    c = client()
+    op = c.upload(items(3))
+    c.poll(0)
+    c.handle(ack(M.MAV_MISSION_NO_SPACE), 0)
+    assert op.result.message == "upload: vehicle answered MAV_MISSION_NO_SPACE to MISSION_COUNT (3 items)"
 
 
 def test_premature_ack_is_protocol_error():
