@@ -1,0 +1,452 @@
+"""The fleet runtime: from a plan to flown, monitored, recorded missions.
+
+    fleet = Fleet(scenario, plan, {1: "udpout:127.0.0.1:14560", ...}, bus=bus, recorder=rec,
+                  options=FleetOptions(speed=20))
+    result = fleet.run()        # the `swarm run --json` object (design.md section 3)
+
+Phases, each over all vehicles at once (one selector loop, groundstation.fleet_link):
+connect (first HEARTBEAT of each) -> upload every mission in parallel -> verify each by download ->
+GUIDED, arm, take off to the start altitude together -> AUTO together: that instant is mission time 0,
+published with the plan on the bus for the agents -> monitor until every target is done or the
+mission cannot finish (sim-time horizon, or no vehicle left).
+
+While flying: mission progress comes from MISSION_ITEM_REACHED / MISSION_CURRENT against each
+vehicle's decoded mission (groundstation.fleet_track; re-downloaded whenever it changed on the
+vehicle, e.g. after an agent took over work); a vehicle without a heartbeat for `lost_after` s of
+mission time is lost and its remaining targets are re-planned onto the others
+(groundstation.fleet_replan) and re-uploaded; operator commands arrive on the bus
+(groundstation.fleet_ops). Everything goes to the recorder as MAVLink frames and run events.
+"""
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+from groundstation.fleet_events import CollabEvents
+from groundstation.fleet_link import MODE, FleetIO, VehicleLink
+from groundstation.fleet_track import Tracker
+from groundstation.missionplan import build_missions, decode_mission
+from groundstation.scenario import Scenario
+from swarmlink import record_events
+from swarmlink.mavlink.items import mavlink as M
+from swarmlink.record_summary import RunTally
+
+log = logging.getLogger("groundstation.fleet")
+AUTO, GUIDED = MODE["AUTO"], MODE["GUIDED"]
+
+
+class FleetError(Exception):
+    """The run cannot go on (no heartbeat, an upload that keeps failing); meant for the operator."""
+
+
+@dataclass(frozen=True)
+class FleetOptions:
+    speed: float = 1.0                 # sim seconds per wall second (emulator speed; 1 for real vehicles)
+    collab: bool = True
+    lost_after: float = 3.0            # mission seconds without a heartbeat before a vehicle is lost
+    connect_timeout: float = 15.0      # wall seconds to hear every vehicle
+    horizon: float | None = None       # mission seconds after which the run stops (default from deadlines)
+    status_period: float = 0.25        # wall seconds between status publications / view refreshes
+    takeoff: bool = True               # GUIDED take-off before AUTO (False: AUTO from the ground)
+
+
+@dataclass
+class Vehicle:
+    """The runtime's record of one UAV."""
+    uav: int
+    link: VehicleLink
+    tracker: Tracker
+    items: list = field(default_factory=list)
+    start_sim: float | None = None     # its clock at mission time 0
+    lost: bool = False
+    written_off: bool = False          # its targets were given to others
+    pending: Any = None                # schedule waiting to be uploaded (after its current hold)
+    op: Any = None                     # running MissionClient operation
+    op_kind: str = ""
+    next_try: float = 0.0
+    agent_state: str = ""
+    slack: float | None = None
+    want_download: bool = False
+
+    def mission_time(self) -> float | None:
+        s = self.link.sim_now()
+        return None if s is None or self.start_sim is None else s - self.start_sim
+
+
+class Fleet:
+    def __init__(self, scenario: Scenario, plan, addresses: dict[int, str], *, bus=None, recorder=None,
+                 options: FleetOptions = FleetOptions(), on_lost: Callable[[int], None] | None = None,
+                 on_status: Callable[[Any], None] | None = None, signing_key: bytes | None = None,
+                 wall: Callable[[], float] = time.monotonic):
+        missing = sorted(u.id for u in scenario.uavs if u.id not in addresses)
+        if missing:
+            raise FleetError(f"no MAVLink address for UAV(s) {missing}")
+        self.scenario, self.plan, self.bus, self.recorder, self.opt = scenario, plan, bus, recorder, options
+        self.on_lost, self.on_status, self.wall = on_lost, on_status, wall
+        o = scenario.mission.origin
+        self.origin = (o.lat, o.lon, o.alt)
+        self.io = FleetIO({u: a for u, a in addresses.items() if any(x.id == u for x in scenario.uavs)},
+                          self.origin, speed=options.speed, recorder=recorder, signing_key=signing_key, wall=wall)
+        self.deadlines = {t.id: t.deadline for t in scenario.targets}
+        self.positions = {t.id: t.position for t in scenario.targets}
+        owner = {v.target: r.uav for r in plan.routes for v in r.schedule}
+        self.vehicles: dict[int, Vehicle] = {}
+        for u in scenario.uavs:
+            ty = scenario.type_of(u.id)
+            tr = Tracker(u.id, None, (ty.detect, ty.handle, ty.assess), self.deadlines, owner)
+            self.vehicles[u.id] = Vehicle(u.id, self.io[u.id], tr)
+            self.io[u.id].listeners.append(self._on_mavlink)
+        self.tally = recorder.tally if recorder is not None else RunTally(scenario.mission.name,
+                                                                          len(scenario.uavs), len(scenario.targets))
+        self.collab = CollabEvents()
+        self.done: dict[int, dict] = {}
+        self.state = "connecting"
+        self.stop_requested = False
+        self.wall0 = wall()
+        self.start_sim: float | None = None
+        self.epochs: dict[int, int] = {}
+        self.next_target_id = max(self.deadlines, default=0) + 1
+        self._last_status = 0.0
+        self._flying_at: float | None = None
+        self.run_extra: dict = {}          # the recording's run metadata extras (re-written if targets are added)
+        self.ops = None
+        if bus is not None:
+            from groundstation.fleet_ops import Operator
+            self.ops = Operator(self, bus)
+
+    # -- small helpers -------------------------------------------------------------------------
+    def event(self, kind: str, **fields) -> None:
+        if self.recorder is not None:
+            self.recorder.event(kind, **fields)
+        else:
+            self.tally.add(record_events.validate(kind, fields))
+
+    def mission_time(self) -> float:
+        if self.start_sim is None:
+            return 0.0
+        s = self.io.sim_now()
+        return 0.0 if s is None else max(0.0, s - self.start_sim)
+
+    def say(self, text: str, level: str = "info") -> None:
+        log.info(text)
+        self.event("log", time=self.mission_time(), level=level, text=text)
+
+    def alive(self) -> list[Vehicle]:
+        return [v for v in self.vehicles.values() if not v.lost]
+
+    def _pump(self, pred: Callable[[], bool], timeout: float, what: str) -> None:
+        if not self.io.run_until(pred, timeout, idle=self._idle):
+            raise FleetError(f"timed out after {timeout:g} s {what}")
+
+    def _idle(self) -> None:
+        if self.ops is not None:
+            self.ops.poll()
+        now = self.wall()
+        if now - self._last_status >= self.opt.status_period:
+            self._last_status = now
+            if self.ops is not None:
+                self.ops.publish_status()
+            if self.on_status is not None:
+                self.on_status(self)
+
+    def _commands(self, per_vehicle: dict[int, list[tuple[int, tuple]]], what: str, timeout: float) -> None:
+        """Run each vehicle's command list in order, all vehicles at once; raise if one is refused."""
+        queues = {u: list(cmds) for u, cmds in per_vehicle.items()}
+        ops: dict[int, Any] = {}
+        failed: list[str] = []
+
+        def advance() -> bool:
+            for u, q in queues.items():
+                op = ops.get(u)
+                if op is not None and op.done:
+                    if not op.result.ok:
+                        failed.append(f"UAV {u}: {op.result.message}")
+                        q.clear()
+                    ops.pop(u)
+                if u not in ops and q:
+                    cmd, params = q.pop(0)
+                    ops[u] = self.vehicles[u].link.commands.send_long(cmd, params)
+            return not ops and all(not q for q in queues.values())
+        self._pump(advance, timeout, what)
+        if failed:
+            raise FleetError(f"{what} refused: " + "; ".join(failed[:5]))
+
+    # -- phases --------------------------------------------------------------------------------
+    def connect(self) -> None:
+        self.state = "connecting"
+        quiet = lambda: [v.uav for v in self.vehicles.values() if not v.link.heard]  # noqa: E731
+        if not self.io.run_until(lambda: not quiet(), self.opt.connect_timeout, idle=self._idle):
+            names = ", ".join(f"{u} ({self.vehicles[u].link.address})" for u in quiet()[:8])
+            raise FleetError(f"no heartbeat within {self.opt.connect_timeout:g} s from UAV {names}")
+        for v in self.vehicles.values():
+            self.event("link", time=0.0, uav=v.uav, state="up")
+
+    def upload(self) -> None:
+        """Every mission in parallel, then every one verified by download."""
+        self.state = "uploading"
+        missions = build_missions(self.scenario, self.plan)
+        for attempt in range(3):
+            todo = [v for v in self.vehicles.values() if not v.items]
+            if not todo:
+                break
+            ops = {v.uav: v.link.mission.upload(missions[v.uav]) for v in todo}
+            self._pump(lambda: all(op.done for op in ops.values()), 60 + 0.1 * len(ops), "uploading missions")
+            for u, op in ops.items():
+                if op.result.ok:
+                    self.vehicles[u].items = list(missions[u])
+                    self.event("mission_uploaded", time=0.0, uav=u, items=len(missions[u]))
+                elif attempt == 2:
+                    raise FleetError(f"mission upload to UAV {u} failed: {op.result.message}")
+        ops = {v.uav: v.link.mission.download() for v in self.vehicles.values()}
+        self._pump(lambda: all(op.done for op in ops.values()), 60 + 0.1 * len(ops), "verifying missions")
+        for u, op in ops.items():
+            v = self.vehicles[u]
+            if not op.result.ok:
+                raise FleetError(f"mission download from UAV {u} failed: {op.result.message}")
+            diff = mission_difference(v.items, list(op.items))
+            if diff:
+                raise FleetError(f"UAV {u}: the mission read back differs from the one uploaded: {diff}")
+            v.tracker.set_schedule(decode_mission(self.scenario, op.items))
+            for vis in v.tracker.schedule.visits:
+                self.epochs[vis.target] = max(self.epochs.get(vis.target, 0), vis.meta.version)
+
+    def take_off(self) -> None:
+        """GUIDED, arm, take off to the start altitude: all vehicles at once; wait until all are up."""
+        self.state = "taking_off"
+        alt = {u.id: u.start[2] for u in self.scenario.uavs}
+        cmds = {}
+        for v in self.vehicles.values():
+            if v.link.armed and v.link.altitude > alt[v.uav] - 1.0:
+                continue                     # already flying (a real vehicle the operator launched)
+            cmds[v.uav] = [(M.MAV_CMD_DO_SET_MODE, (M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, GUIDED)),
+                           (M.MAV_CMD_COMPONENT_ARM_DISARM, (1,)),
+                           (M.MAV_CMD_NAV_TAKEOFF, (0, 0, 0, 0, 0, 0, alt[v.uav]))]
+        self._commands(cmds, "arm and take-off", 30 + 0.05 * len(cmds))
+        self._flying_at = self.wall()
+        climb = max(alt.values()) / 2.5 + 10
+        self._pump(lambda: all(v.link.altitude >= alt[v.uav] - 0.3 for v in self.vehicles.values()),
+                   climb / self.opt.speed + 30, "waiting for every vehicle to reach its start altitude")
+
+    def start(self) -> None:
+        """AUTO on every vehicle together: mission time 0. The plan goes on the bus with that instant."""
+        self.start_sim = self.io.sim_now()
+        for v in self.vehicles.values():
+            v.start_sim = v.link.sim_now()
+        cmds = {v.uav: [(M.MAV_CMD_DO_SET_MODE, (M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, AUTO))]
+                for v in self.vehicles.values()}
+        self._commands(cmds, "mission start (AUTO)", 30 + 0.05 * len(cmds))
+        self.state = "flying"
+        if self.bus is not None:
+            from swarmlink import bus_keys
+            from swarmlink.bus_messages import GcsPlan
+            plan = dict(self.plan.to_dict(), mission_start=self.start_sim,
+                        mission_start_by_uav={str(v.uav): v.start_sim for v in self.vehicles.values()})
+            self.bus.publish(bus_keys.gcs(self.scenario.mission.name, "plan"), GcsPlan(plan=plan, time=0.0))
+
+    def horizon(self) -> float:
+        if self.opt.horizon is not None:
+            return self.opt.horizon
+        last = max([self.plan.makespan] + list(self.deadlines.values()))
+        return 1.5 * last + 60.0
+
+    def finished(self) -> bool:
+        if self.stop_requested:
+            return True
+        if all(t in self.done for t in self.deadlines):
+            return True
+        if not self.alive():
+            return True
+        return self.mission_time() > self.horizon()
+
+    def monitor(self) -> None:
+        while not self.finished():
+            self.io.step(0.005)
+            self._idle()
+            self._check_links()
+            self._mission_ops()
+
+    def run(self) -> dict:
+        """All phases; returns the `swarm run --json` object (without the recorder's mcap fields filled
+        when there is no recorder)."""
+        try:
+            self.connect()
+            self.upload()
+            if self.opt.takeoff:
+                self.take_off()
+            self.start()
+            self.monitor()
+        finally:
+            self.state = "finished"
+            self._idle()
+        return self.result()
+
+    def result(self) -> dict:
+        sim = self.mission_time()
+        wall = self.wall() - self.wall0
+        if self.recorder is not None:
+            if len(self.deadlines) != len(self.scenario.targets):     # operators added targets
+                self.recorder.write_run_info(scenario=self.scenario.mission.name, vehicles=len(self.vehicles),
+                                             targets=len(self.deadlines), seed=self.plan.seed, extra=self.run_extra)
+            return self.recorder.finish(sim_time_s=sim, wall_time_s=wall)
+        self.event("run_summary", time=sim, sim_time_s=sim, wall_time_s=wall)
+        return self.tally.summary("", 0)
+
+    def close(self) -> None:
+        if self.ops is not None:
+            self.ops.close()
+        self.io.close()
+
+    # -- monitoring ----------------------------------------------------------------------------
+    def _on_mavlink(self, link: VehicleLink, msg) -> None:
+        v = self.vehicles[link.sysid]
+        t = v.mission_time()
+        if t is None:
+            return
+        kind = msg.get_type()
+        if kind == "MISSION_ITEM_REACHED":
+            self._record(v, v.tracker.reached(msg.seq, t))
+        elif kind == "MISSION_CURRENT":
+            if v.op is None and v.items and msg.total != len(v.items):
+                v.tracker.stale()
+                v.want_download = True
+            self._record(v, v.tracker.current(msg.seq, t))
+
+    def _record(self, v: Vehicle, events) -> None:
+        for kind, f in events:
+            if kind == "target_done":
+                if f["target"] in self.done:
+                    continue
+                self.done[f["target"]] = f
+            self.event(kind, **f)
+
+    def target_done_elsewhere(self, uav: int, target: int, t: float) -> None:
+        """An agent saw its autopilot finish a target the fleet has not attributed yet."""
+        if target in self.done or target not in self.deadlines:
+            return
+        f = {"time": t, "uav": uav, "target": target, "deadline": self.deadlines[target],
+             "late": bool(t > self.deadlines[target]), "owner": self.vehicles[uav].tracker.owner.get(target)
+             if uav in self.vehicles else None}
+        self.done[target] = f
+        if uav in self.vehicles:
+            self.vehicles[uav].tracker.done.add(target)
+        self.event("target_done", **f)
+
+    def _check_links(self) -> None:
+        fleet_sim = self.io.sim_now()
+        now = self.wall()
+        for v in self.vehicles.values():
+            lk = v.link
+            if lk.last_hb_wall is None:
+                continue
+            silent_wall = now - lk.last_hb_wall
+            silent_sim = (fleet_sim - lk.last_hb_sim) if fleet_sim is not None and lk.last_hb_sim is not None else 0
+            if not v.lost and silent_wall > 0.3 and (silent_sim > self.opt.lost_after
+                                                     or silent_wall > self.opt.lost_after / self.opt.speed + 2.0):
+                self._lost(v)
+            elif v.lost and silent_wall < 0.3:
+                v.lost = False
+                self.event("link", time=self.mission_time(), uav=v.uav, state="regained")
+                if v.written_off:
+                    self.say(f"UAV {v.uav} is back; its targets were re-planned: sending it home (RTL)")
+                    v.link.commands.send_long(M.MAV_CMD_DO_SET_MODE, (M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MODE["RTL"]))
+                    v.tracker.set_schedule(None)
+
+    def _lost(self, v: Vehicle) -> None:
+        v.lost = True
+        t = self.mission_time()
+        self.event("link", time=t, uav=v.uav, state="lost")
+        if self.on_lost is not None:
+            self.on_lost(v.uav)
+        if self.start_sim is None:
+            return
+        orphans = [x for x in v.tracker.remaining() if x.target not in self.done and x.meta.activities]
+        v.written_off = True
+        if not orphans:
+            return
+        from groundstation.fleet_replan import NewTarget
+        self.say(f"UAV {v.uav} lost: re-planning targets {[x.target for x in orphans]} onto the others",
+                 "warning")
+        self.replan([NewTarget(x.target, x.position, self.deadlines.get(x.target, x.meta.deadline),
+                               self.epochs.get(x.target, x.meta.version) + 1) for x in orphans])
+
+    def flying_uavs(self) -> list[Vehicle]:
+        """Vehicles that can still take work: linked, in AUTO with a known schedule."""
+        return [v for v in self.alive() if v.tracker.fresh and v.link.custom_mode == AUTO and v.link.armed
+                and v.mission_time() is not None]
+
+    def replan(self, targets) -> dict:
+        """Insert targets into the flying vehicles' schedules; the uploads wait for any hold in progress."""
+        from groundstation.fleet_replan import UavNow, insert_targets
+        uavs = []
+        for v in self.flying_uavs():
+            ty = self.scenario.type_of(v.uav)
+            tr = v.tracker
+            sched = v.pending or tr.schedule
+            holding = tr.current_target is not None and tr.current_target in tr.started \
+                and tr.current_target not in tr.done
+            uavs.append(UavNow(v.uav, sched, max(v.link.seq, 0), v.link.position or sched.start, v.mission_time(),
+                               ty.cruise_speed, ty.max_accel, ty.work_time, frozenset(tr.done),
+                               tr.started.get(tr.current_target) if holding else None))
+        upd = insert_targets(uavs, targets, self.scenario.obstacles)
+        for uid, sched in upd.schedules.items():
+            self.vehicles[uid].pending = sched
+        for t in targets:
+            self.epochs[t.target] = t.epoch
+        for p in upd.placed.values():
+            self.say(f"target {p.target} -> UAV {p.uav} (finish {p.finish:.1f} s"
+                     f"{', LATE' if p.late else ''})", "warning" if p.late else "info")
+        return {"placed": {t: (p.uav, p.finish, p.late) for t, p in upd.placed.items()}, "unplaced": upd.unplaced}
+
+    def _mission_ops(self) -> None:
+        """Pending re-uploads (never in the middle of a hold: an upload would restart it) and re-downloads."""
+        now = self.wall()
+        for v in self.alive():
+            if v.op is not None:
+                if not v.op.done:
+                    continue
+                op, kind, v.op = v.op, v.op_kind, None
+                if kind == "download" and op.result.ok:
+                    v.items = list(op.items)
+                    try:
+                        v.tracker.set_schedule(decode_mission(self.scenario, op.items))
+                    except ValueError:
+                        v.tracker.set_schedule(None)
+                elif kind == "upload" and op.result.ok:
+                    v.items, sched = v.op_items, v.pending
+                    v.pending = None
+                    v.tracker.set_schedule(decode_mission(self.scenario, v.items))
+                    self.event("mission_uploaded", time=self.mission_time(), uav=v.uav, items=len(v.items))
+                else:
+                    v.next_try = now + 0.5
+                    if kind == "download":
+                        v.want_download = True
+                continue
+            if now < v.next_try:
+                continue
+            tr = v.tracker
+            holding = tr.current_target is not None and tr.current_target in tr.started
+            if v.pending is not None and not holding:
+                from swarmlink.slackmeta import encode
+                v.op_items = encode(v.pending, self.origin)
+                v.op, v.op_kind = v.link.mission.upload(v.op_items), "upload"
+                v.tracker.stale()
+            elif v.want_download:
+                v.want_download = False
+                v.op, v.op_kind = v.link.mission.download(), "download"
+
+
+def mission_difference(sent: list, got: list) -> str:
+    """'' when a downloaded mission equals the uploaded one (float32 params compared with tolerance)."""
+    if len(sent) != len(got):
+        return f"{len(got)} items instead of {len(sent)}"
+    for a, b in zip(sent, got):
+        if (a.seq, a.frame, a.command, int(a.x), int(a.y)) != (b.seq, b.frame, b.command, int(b.x), int(b.y)):
+            return f"item {a.seq} differs"
+        for pa, pb in ((a.param1, b.param1), (a.param2, b.param2), (a.param3, b.param3), (a.param4, b.param4),
+                       (a.z, b.z)):
+            if not math.isclose(pa, pb, rel_tol=1e-5, abs_tol=1e-3):
+                return f"item {a.seq} parameters differ"
+    return ""

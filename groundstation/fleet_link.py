@@ -1,0 +1,219 @@
+"""The fleet's MAVLink side: one connection per vehicle, all served by ONE selector loop.
+
+Why one loop and not one Gcs (and thread) per vehicle: 250 busy threads polling sockets would eat
+the two cores; here every socket sits in one selector and each vehicle's sans-IO machines (Link,
+MissionClient, CommandClient from swarmlink.mavlink) are polled from the same loop, so uploads,
+commands and telemetry of all vehicles progress in parallel with no locks.
+
+    io = FleetIO({1: "udpout:127.0.0.1:14560", ...}, speed=20, recorder=rec)
+    io.run_until(lambda: io.all_heard(), timeout=10)
+    op = io[1].mission.upload(items); io.run_until(lambda: op.done, 30)
+    io[1].sim_now()          # the vehicle's sim clock (time_boot_ms), extrapolated by `speed`
+
+Telemetry kept per vehicle: position (ENU), mode, armed, MISSION_CURRENT, and its sim clock.
+Every frame in and out is handed to `recorder.mavlink(link, rx|tx, msg)` when a recorder is given.
+"""
+from __future__ import annotations
+
+import selectors
+import time
+from typing import Callable
+
+from swarmlink.geo import geodetic_to_enu
+from swarmlink.mavlink.command_client import CommandClient
+from swarmlink.mavlink.items import mavlink as M
+from swarmlink.mavlink.link import Link
+from swarmlink.mavlink.mission_client import MissionClient
+from swarmlink.mavlink.transport import Connection, TransportError
+
+GCS_SYSID, GCS_COMPID = 255, 190
+Vec3 = tuple[float, float, float]
+
+
+def open_connection(address: str, sysid: int, compid: int, signing_key: bytes | None = None) -> Connection:
+    """A Connection whose udpout socket is bound to loopback when the peer is on loopback (never 0.0.0.0)."""
+    conn = Connection(address, sysid, compid, signing_key=signing_key)
+    sock = getattr(conn.conn, "port", None)
+    if address.startswith("udpout:127.") and sock is not None:
+        try:
+            sock.bind(("127.0.0.1", 0))
+        except OSError:
+            pass                        # already bound by pymavlink: keep it
+    return conn
+
+
+class VehicleLink:
+    """One vehicle as the ground station sees it: its connection, its protocol machines, its telemetry."""
+
+    def __init__(self, sysid: int, address: str, origin: tuple[float, float, float], *, speed: float = 1.0,
+                 signing_key: bytes | None = None, wall: Callable[[], float] = time.monotonic,
+                 recorder=None, compid: int = 1):
+        self.sysid, self.address, self.origin, self.speed, self.wall = sysid, address, origin, speed, wall
+        self.target = (sysid, compid)
+        self.conn = open_connection(address, GCS_SYSID, GCS_COMPID, signing_key)
+        self.link = Link(GCS_SYSID, GCS_COMPID)
+        self.mission = MissionClient(self.target, GCS_SYSID, GCS_COMPID)
+        self.commands = CommandClient(self.target, GCS_SYSID, GCS_COMPID, timeout=0.5, retries=5)
+        self.machines = (self.link, self.mission, self.commands)
+        self.recorder = recorder
+        self.name = f"uav{sysid}"
+        self.listeners: list[Callable] = []      # fn(link, msg) for every message from this vehicle
+        # telemetry
+        self.position: Vec3 | None = None
+        self.custom_mode = -1
+        self.base_mode = 0
+        self.mode_name = "?"
+        self.seq = -1
+        self.total = -1
+        self.heard = False
+        self.last_hb_wall: float | None = None
+        self.last_hb_sim: float | None = None
+        self.boot_s: float | None = None
+        self._boot_wall = 0.0
+        self.statustext: list[str] = []
+
+    # -- clocks ----------------------------------------------------------------------------------
+    def sim_now(self) -> float | None:
+        """The vehicle's clock (s since boot), extrapolated a little between telemetry messages."""
+        if self.boot_s is None:
+            return None
+        return self.boot_s + min((self.wall() - self._boot_wall) * self.speed, 0.25 * max(1.0, self.speed / 5))
+
+    @property
+    def armed(self) -> bool:
+        return bool(self.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
+
+    @property
+    def altitude(self) -> float:
+        return self.position[2] if self.position else 0.0
+
+    # -- IO --------------------------------------------------------------------------------------
+    def fileno(self) -> int:
+        return self.conn.conn.fd
+
+    def send(self, msgs) -> None:
+        for m in msgs:
+            self.conn.send(m)
+            if self.recorder is not None:
+                self.recorder.mavlink(self.name, "tx", m)
+
+    def poll(self, now: float) -> None:
+        for mach in self.machines:
+            out = mach.poll(now)
+            if out:
+                self.send(out)
+
+    def receive(self) -> int:
+        try:
+            msgs = self.conn.receive(0.0)
+        except TransportError:
+            return 0
+        for msg in msgs:
+            if msg.get_srcSystem() != self.sysid:
+                continue
+            now = self.wall()
+            if self.recorder is not None:
+                self.recorder.mavlink(self.name, "rx", msg)
+            self._telemetry(msg, now)
+            for mach in self.machines:
+                out = mach.handle(msg, now)
+                if out:
+                    self.send(out)
+            for fn in self.listeners:
+                fn(self, msg)
+        return len(msgs)
+
+    def _telemetry(self, msg, now: float) -> None:
+        t = msg.get_type()
+        if t == "HEARTBEAT":
+            if msg.get_srcComponent() != self.target[1] or msg.type == M.MAV_TYPE_GCS:
+                return
+            self.heard = True
+            self.base_mode, self.custom_mode = msg.base_mode, msg.custom_mode
+            self.mode_name = mode_name(msg.custom_mode)
+            self.last_hb_wall = now
+            self.last_hb_sim = self.sim_now()
+        elif t == "GLOBAL_POSITION_INT":
+            self.boot_s, self._boot_wall = msg.time_boot_ms / 1000.0, now
+            e, n, _ = geodetic_to_enu(msg.lat / 1e7, msg.lon / 1e7, self.origin[2], *self.origin)
+            self.position = (e, n, msg.relative_alt / 1000.0)
+        elif t == "MISSION_CURRENT":
+            self.seq, self.total = msg.seq, msg.total
+        elif t == "STATUSTEXT":
+            self.statustext.append(msg.text)
+            del self.statustext[:-20]
+
+    def close(self) -> None:
+        self.conn.close()
+
+
+ARDUCOPTER_MODES = {0: "STABILIZE", 1: "ACRO", 2: "ALT_HOLD", 3: "AUTO", 4: "GUIDED", 5: "LOITER", 6: "RTL",
+                    7: "CIRCLE", 9: "LAND", 16: "POSHOLD", 17: "BRAKE"}
+MODE = {v: k for k, v in ARDUCOPTER_MODES.items()}
+
+
+def mode_name(custom_mode: int) -> str:
+    """ArduCopter's custom mode numbers (the only family the fleet flies today)."""
+    return ARDUCOPTER_MODES.get(custom_mode, f"MODE{custom_mode}")
+
+
+class FleetIO:
+    """Every vehicle's link in one selector loop; `step()` serves them all once."""
+
+    def __init__(self, addresses: dict[int, str], origin: tuple[float, float, float], *, speed: float = 1.0,
+                 recorder=None, signing_key: bytes | None = None, wall: Callable[[], float] = time.monotonic):
+        self.wall = wall
+        self.links: dict[int, VehicleLink] = {}
+        self.sel = selectors.DefaultSelector()
+        try:
+            for sysid, addr in sorted(addresses.items()):
+                vl = VehicleLink(sysid, addr, origin, speed=speed, signing_key=signing_key, wall=wall,
+                                 recorder=recorder)
+                self.links[sysid] = vl
+                self.sel.register(vl.fileno(), selectors.EVENT_READ, vl)
+        except BaseException:
+            self.close()
+            raise
+        self._last_poll = 0.0
+
+    def __getitem__(self, sysid: int) -> VehicleLink:
+        return self.links[sysid]
+
+    def __iter__(self):
+        return iter(self.links.values())
+
+    def __len__(self) -> int:
+        return len(self.links)
+
+    def step(self, timeout: float = 0.01) -> None:
+        now = self.wall()
+        if now - self._last_poll >= 0.005:
+            self._last_poll = now
+            for vl in self.links.values():
+                vl.poll(now)
+        for key, _ in self.sel.select(timeout):
+            key.data.receive()
+
+    def run_until(self, pred: Callable[[], bool], timeout: float, idle: Callable[[], None] | None = None) -> bool:
+        end = self.wall() + timeout
+        while not pred():
+            if self.wall() >= end:
+                return False
+            self.step(0.005)
+            if idle is not None:
+                idle()
+        return True
+
+    def sim_now(self) -> float | None:
+        """The latest vehicle clock (an emulator shares one clock between all its vehicles)."""
+        ts = [t for t in (vl.sim_now() for vl in self.links.values()) if t is not None]
+        return max(ts) if ts else None
+
+    def close(self) -> None:
+        for vl in self.links.values():
+            try:
+                self.sel.unregister(vl.fileno())
+            except (KeyError, ValueError, OSError):
+                pass
+            vl.close()
+        self.sel.close()

@@ -1,0 +1,164 @@
+"""The fleet runtime's bus side: what it hears from agents and operators, and the status it publishes.
+
+Heard (polled from inboxes on the runtime's own thread, so no locks): the agents' collaboration
+messages (turned into run events, groundstation.fleet_events), their UavState (the agent column of
+the status table) and operator commands (`swarm command`, `swarm target add`) on gcs/command/<uav>.
+Published: GcsStatus on gcs/status and the full table (FleetStatus) on gcs/status/fleet, and a
+CommandReply for every command on gcs/reply/<id>.
+"""
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from groundstation.fleet_link import MODE
+from groundstation.fleet_messages import CommandReply, FleetRow, FleetStatus, reply_key, status_key
+from swarmlink import bus_keys
+from swarmlink.bus_messages import GcsCommand, GcsStatus, UavState
+from swarmlink.collab_messages import COLLAB_TYPES, HelpAck, TargetDone, Transition
+from swarmlink.mavlink.items import mavlink as M
+
+MODE_COMMANDS = {"pause": "LOITER", "resume": "AUTO", "rtl": "RTL", "land": "LAND"}
+
+
+class Operator:
+    def __init__(self, fleet, bus):
+        self.fleet, self.bus = fleet, bus
+        m = fleet.scenario.mission.name
+        self.mission = m
+        self._subs = []
+        self.inboxes = []
+        for key, types in ((bus_keys.collab_all(m), COLLAB_TYPES),
+                           (f"{bus_keys.mission_prefix(m)}/uav/*/event", COLLAB_TYPES),
+                           (bus_keys.all_states(m), (UavState,)),
+                           (bus_keys.gcs(m, "command", "*"), (GcsCommand,))):
+            q, s = bus.inbox(key, types)
+            self.inboxes.append(q)
+            self._subs.append(s)
+        self.replies: list[CommandReply] = []
+
+    def close(self) -> None:
+        for s in self._subs:
+            s.close()
+
+    # -- inputs --------------------------------------------------------------------------------
+    def poll(self) -> None:
+        for q in self.inboxes:
+            while not q.empty():
+                _, m = q.get_nowait()
+                self._message(m)
+
+    def _message(self, m: Any) -> None:
+        f = self.fleet
+        if isinstance(m, UavState):
+            v = f.vehicles.get(m.uav)
+            if v is not None:
+                v.agent_state, v.slack = m.mode, m.slack
+            return
+        if isinstance(m, GcsCommand):
+            self._command(m)
+            return
+        for kind, fields in f.collab.feed(m):
+            f.event(kind, **fields)
+        if isinstance(m, HelpAck) and m.accepted:
+            for u in (m.helper, m.requester):          # their missions change: read them again
+                if u in f.vehicles:
+                    f.vehicles[u].tracker.stale()
+                    f.vehicles[u].want_download = True
+        elif isinstance(m, Transition) and m.event == "handed_over" and m.uav in f.vehicles:
+            f.vehicles[m.uav].tracker.stale()
+            f.vehicles[m.uav].want_download = True
+        elif isinstance(m, TargetDone):
+            f.target_done_elsewhere(m.uav, m.target, m.time)
+
+    def _reply(self, req_id: str, ok: bool, text: str) -> None:
+        r = CommandReply(id=req_id, ok=ok, text=text, time=self.fleet.mission_time())
+        self.replies.append(r)
+        self.fleet.say(f"operator command {req_id}: {'ok' if ok else 'refused'}: {text}",
+                       "info" if ok else "warning")
+        if req_id:
+            self.bus.publish(reply_key(self.mission, req_id), r)
+
+    def _command(self, c: GcsCommand) -> None:
+        f = self.fleet
+        rid = str(c.args.get("id", ""))
+        if c.command in MODE_COMMANDS:
+            which = [v for v in f.alive() if c.uav in (0, v.uav)]
+            if not which:
+                return self._reply(rid, False, f"no live UAV {c.uav}")
+            mode = MODE[MODE_COMMANDS[c.command]]
+            for v in which:
+                v.link.commands.send_long(M.MAV_CMD_DO_SET_MODE, (M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, mode))
+            return self._reply(rid, True, f"{c.command}: UAV {', '.join(str(v.uav) for v in which)} -> "
+                                          f"{MODE_COMMANDS[c.command]}")
+        if c.command == "add_target":
+            return self._add_target(rid, c.args)
+        return self._reply(rid, False, f"unknown command {c.command!r}")
+
+    def _add_target(self, rid: str, a: dict) -> None:
+        from groundstation.fleet_replan import NewTarget
+        f = self.fleet
+        try:
+            pos = tuple(float(x) for x in a["position"])
+            deadline = float(a["deadline"])
+            if len(pos) != 3 or not all(map(math.isfinite, pos + (deadline,))):
+                raise ValueError
+        except (KeyError, TypeError, ValueError):
+            return self._reply(rid, False, "add_target needs position [x, y, z] and a finite deadline")
+        for ob in f.scenario.obstacles:
+            if ob.contains(pos):
+                return self._reply(rid, False, f"position {list(pos)} is inside an obstacle")
+        tid = a.get("target")
+        if not isinstance(tid, int) or tid in f.deadlines:
+            tid = f.next_target_id
+        f.next_target_id = max(f.next_target_id, tid + 1)
+        if not f.flying_uavs():
+            return self._reply(rid, False, "no UAV is flying a mission that could take it")
+        f.deadlines[tid] = deadline
+        f.positions[tid] = pos
+        for v in f.vehicles.values():
+            v.tracker.deadlines[tid] = deadline
+        res = f.replan([NewTarget(tid, pos, deadline, 1)])
+        if tid not in res["placed"]:
+            return self._reply(rid, False, f"target {tid}: no UAV could take it")
+        uav, finish, late = res["placed"][tid]
+        self._reply(rid, True, f"target {tid} -> UAV {uav}, predicted end {finish:.1f} s, deadline {deadline:g} s"
+                               + (" (cannot be met)" if late else ""))
+
+    # -- outputs -------------------------------------------------------------------------------
+    def rows(self) -> list[dict]:
+        return status_rows(self.fleet)
+
+    def publish_status(self) -> None:
+        f = self.fleet
+        t = f.mission_time()
+        s = f.tally.summary("", 0)
+        late = sum(1 for e in f.done.values() if e["late"])
+        try:
+            self.bus.publish(bus_keys.gcs(self.mission, "status"),
+                             GcsStatus(time=t, vehicles=len(f.vehicles), targets_completed=len(f.done),
+                                       late_targets=late, state=f.state))
+            self.bus.publish(status_key(self.mission), FleetStatus(
+                mission=self.mission, time=t, state=f.state, targets=len(f.deadlines), targets_completed=len(f.done),
+                late_targets=late, rows=tuple(self.rows()), collaboration_requests=s["collaboration_requests"],
+                collaborations_granted=s["collaborations_granted"],
+                mcap=f.recorder.path if f.recorder is not None else ""))
+        except Exception:                          # a closed bus at shutdown
+            pass
+
+
+def status_rows(fleet) -> list[dict]:
+    """One FleetRow (as a dict) per UAV: what the live view and `swarm status` print."""
+    rows = []
+    for v in fleet.vehicles.values():
+        tr = v.tracker
+        tgt = tr.current_target
+        dl = fleet.deadlines.get(tgt) if tgt is not None else None
+        pos = v.link.position or (0.0, 0.0, 0.0)
+        done = sum(1 for e in fleet.done.values() if e["uav"] == v.uav)
+        row = FleetRow(uav=v.uav, mode=v.link.mode_name, position=tuple(round(x, 1) for x in pos), target=tgt,
+                       deadline=dl, slack=None if v.slack is None else round(v.slack, 1),
+                       agent=v.agent_state, link="lost" if v.lost else "up", done=done,
+                       remaining=len([x for x in tr.remaining() if x.target not in fleet.done]))
+        rows.append({k: getattr(row, k) for k in row.__dataclass_fields__})
+    return rows

@@ -1,0 +1,114 @@
+"""Mission progress of one UAV, sans-IO: MISSION_ITEM_REACHED / MISSION_CURRENT against its decoded schedule.
+
+    tr = Tracker(uav=2, schedule=decode_mission(...), times=(detect, handle, assess), deadlines={7: 120.0})
+    events = tr.reached(seq, t)          # MISSION_ITEM_REACHED at mission time t
+    events = tr.current(seq, t)          # MISSION_CURRENT (catches a lost REACHED)
+    tr.set_schedule(new_schedule)        # after the mission changed on the vehicle (re-download)
+
+Each returned event is (kind, fields) in the recorder's vocabulary (swarmlink.record_events):
+target_start when the UAV reaches a target's waypoint, one `activity` per activity (fly, detect,
+handle, assess) and `target_done` when its hold there ends, i.e. when the autopilot moves past the
+target waypoint (reaching its metadata item). A visit that does not carry the assess activity (work
+handed over after detection) ends its activities without a target_done. Seq numbers are trusted
+only while the schedule is fresh: `stale()` stops attributing them until `set_schedule`.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from swarmlink.slackmeta import ASSESS, DETECT, HANDLE, MissionSchedule, MissionVisit
+
+Event = tuple[str, dict]
+
+
+@dataclass
+class Tracker:
+    uav: int
+    schedule: MissionSchedule | None
+    times: tuple[float, float, float]                 # detect, handle, assess of this UAV's type
+    deadlines: dict[int, float]
+    owner: dict[int, int] = field(default_factory=dict)   # target -> planned UAV (target_done.owner)
+    done: set[int] = field(default_factory=set)       # targets this tracker reported done (or ended)
+    started: dict[int, float] = field(default_factory=dict)
+    current_target: int | None = None
+    _fresh: bool = True
+    _last_end: float = 0.0
+
+    def set_schedule(self, schedule: MissionSchedule | None) -> None:
+        self.schedule, self._fresh = schedule, True
+
+    def stale(self) -> None:
+        self._fresh = False
+
+    @property
+    def fresh(self) -> bool:
+        return self._fresh and self.schedule is not None
+
+    def remaining(self) -> list[MissionVisit]:
+        """Visits not finished yet, in order (the current one included)."""
+        if self.schedule is None:
+            return []
+        return [v for v in self.schedule.visits if v.target not in self.done]
+
+    def visit_at(self, seq: int) -> MissionVisit | None:
+        return self.schedule.at_seq(seq) if self.fresh else None
+
+    # -- MAVLink events ------------------------------------------------------------------------
+    def reached(self, seq: int, t: float) -> list[Event]:
+        if not self.fresh:
+            return []
+        out: list[Event] = []
+        for v in self.schedule.visits:
+            if v.target in self.done:
+                continue
+            if seq == v.waypoint_seq:
+                out += self._start(v, t)
+            elif seq == v.meta_seq or seq > v.meta_seq:
+                out += self._start(v, t) + self._finish(v, t)
+        return out
+
+    def current(self, seq: int, t: float) -> list[Event]:
+        """MISSION_CURRENT: every visit whose metadata item lies behind `seq` is over."""
+        if not self.fresh:
+            return []
+        out: list[Event] = []
+        for v in self.schedule.visits:
+            if v.target in self.done:
+                continue
+            if seq > v.meta_seq:
+                out += self._start(v, t) + self._finish(v, t)
+            elif v.first_seq <= seq <= v.meta_seq:
+                self.current_target = v.target
+        return out
+
+    # -- events --------------------------------------------------------------------------------
+    def _start(self, v: MissionVisit, t: float) -> list[Event]:
+        if v.target in self.started:
+            return []
+        self.started[v.target] = t
+        self.current_target = v.target
+        ev = [("target_start", {"time": t, "uav": self.uav, "target": v.target}),
+              ("activity", {"time": t, "uav": self.uav, "target": v.target, "activity": "fly",
+                            "start": min(self._last_end, t), "end": t})]
+        return ev
+
+    def _finish(self, v: MissionVisit, t: float) -> list[Event]:
+        self.done.add(v.target)
+        self._last_end = t
+        arrival = self.started.get(v.target, t)
+        out: list[Event] = []
+        acts = [(name, dur) for name, bit, dur in zip(("detect", "handle", "assess"), (DETECT, HANDLE, ASSESS),
+                                                       self.times) if v.meta.activities & bit]
+        s = arrival
+        for k, (name, dur) in enumerate(acts):
+            e = t if k == len(acts) - 1 else min(s + dur, t)    # the last one absorbs any extra hold
+            out.append(("activity", {"time": e, "uav": self.uav, "target": v.target, "activity": name,
+                                     "start": s, "end": e}))
+            s = e
+        if v.meta.activities & ASSESS:
+            deadline = self.deadlines.get(v.target, v.meta.deadline)
+            out.append(("target_done", {"time": t, "uav": self.uav, "target": v.target, "deadline": deadline,
+                                        "late": bool(t > deadline), "owner": self.owner.get(v.target)}))
+        if self.current_target == v.target:
+            self.current_target = None
+        return out
