@@ -19,6 +19,8 @@ from typing import Callable, Iterable
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 
+from .items import mavlink as dialect  # noqa: E402
+
 
 class TransportError(Exception):
     """The connection string could not be opened (bad syntax, port in use, device missing)."""
@@ -33,6 +35,7 @@ class Connection:
         except (OSError, ValueError, IndexError) as e:
             raise TransportError(f"cannot open {address!r}: {e}") from e
         self.conn.mav.robust_parsing = True
+        self._datagrams = isinstance(self.conn, mavutil.mavudp)
         if signing_key is not None:
             self.conn.setup_signing(signing_key, sign_outgoing=True)
         self.bad_data = 0
@@ -68,6 +71,10 @@ class Connection:
             except Exception:  # noqa: BLE001  pymavlink raises assorted errors on garbage
                 self.bad_data += 1
                 continue
+            if self._datagrams and mav.buf_len() > 0:
+                # a truncated frame must not swallow the next datagram: UDP keeps frame boundaries
+                mav.buf, mav.buf_index, mav.expected_length = bytearray(), 0, dialect.HEADER_LEN_V1 + 2
+                self.bad_data += 1
             for m in msgs:
                 if m.get_msgId() < 0 or m.get_type() == "BAD_DATA" or m.get_type().startswith("UNKNOWN"):
                     self.bad_data += 1

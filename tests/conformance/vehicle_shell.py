@@ -41,11 +41,12 @@ class _Periodic:
 class VehicleShell:
     def __init__(self, port: int = 0, sysid: int = 1, compid: int = 1, *, capacity: int = 1000,
                  item_timeout: float = 0.25, retries: int = 5, armed: bool = False,
-                 heartbeat_interval: float = 1.0, **mission_kw):
+                 heartbeat_interval: float = 1.0, tcp: bool = False, **mission_kw):
         self.sysid, self.compid, self.armed = sysid, compid, armed
-        self.conn = Connection(f"udpin:127.0.0.1:{port}", sysid, compid)
-        self.port = self.conn.conn.port.getsockname()[1]
-        self.address = f"udpout:127.0.0.1:{self.port}"
+        self.conn = Connection(f"{'tcpin' if tcp else 'udpin'}:127.0.0.1:{port}", sysid, compid)
+        sock = self.conn.conn.listen if tcp else self.conn.conn.port
+        self.port = sock.getsockname()[1]
+        self.address = f"{'tcp' if tcp else 'udpout'}:127.0.0.1:{self.port}"
         self.link = Link(sysid, compid, mav_type=M.MAV_TYPE_QUADROTOR, autopilot=M.MAV_AUTOPILOT_ARDUPILOTMEGA,
                          heartbeat_interval=heartbeat_interval)
         self.link.set_status(system_status=M.MAV_STATE_STANDBY, base_mode=M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED)
