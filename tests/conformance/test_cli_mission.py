@@ -74,3 +74,19 @@ def test_no_vehicle_exits_1(tmp_path, capsys):
     assert main(["mission", "upload", str(tmp_path / "m.txt"), "--to", "udpout:127.0.0.1:9",
                  "--connect-timeout", "0.3"]) == 1
     assert "no vehicle heartbeat" in capsys.readouterr().err
+
+
+def test_signed_vehicle_accepts_only_the_key(tmp_path, capsys):
+    key = bytes(range(32))
+    (tmp_path / "k.key").write_text(key.hex() + "\n")
+    (tmp_path / "m.txt").write_text(WPL)
+    shell = VehicleShell(heartbeat_interval=0.2, signing_key=key).start()
+    try:
+        assert main(["mission", "upload", str(tmp_path / "m.txt"), "--to", shell.address, "-q",
+                     "--signing-key", str(tmp_path / "k.key")]) == 0
+        assert len(shell.mission.items()) == 25
+        assert main(["mission", "clear", "--from", shell.address, "-q", "--timeout", "0.2", "--retries", "1"]) == 1
+        assert len(shell.mission.items()) == 25 and shell.conn.bad_data > 0
+    finally:
+        shell.stop()
+    assert "clear mission failed" in capsys.readouterr().err

@@ -41,9 +41,11 @@ class _Periodic:
 class VehicleShell:
     def __init__(self, port: int = 0, sysid: int = 1, compid: int = 1, *, capacity: int = 1000,
                  item_timeout: float = 0.25, retries: int = 5, armed: bool = False,
-                 heartbeat_interval: float = 1.0, tcp: bool = False, **mission_kw):
+                 heartbeat_interval: float = 1.0, tcp: bool = False, signing_key: bytes | None = None,
+                 **mission_kw):
         self.sysid, self.compid, self.armed = sysid, compid, armed
-        self.conn = Connection(f"{'tcpin' if tcp else 'udpin'}:127.0.0.1:{port}", sysid, compid)
+        self.conn = Connection(f"{'tcpin' if tcp else 'udpin'}:127.0.0.1:{port}", sysid, compid,
+                               signing_key=signing_key)
         sock = self.conn.conn.listen if tcp else self.conn.conn.port
         self.port = sock.getsockname()[1]
         self.address = f"{'tcp' if tcp else 'udpout'}:127.0.0.1:{self.port}"
