@@ -1,9 +1,12 @@
 """Recorder: every MAVLink frame, every bus sample and every run event into one MCAP file.
 
 Why MCAP: Foxglove and the mcap tools open it as is; chunks with CRCs make a crash recoverable.
-Crash safety: small chunks (64 KiB) and a background flush every `flush_interval` seconds close the
-chunk in progress and push it to the OS, so a SIGKILL loses at most the last interval; the reader
+Crash safety: small chunks (64 KiB) and a flush every `flush_interval` seconds close the chunk in
+progress and push it to the OS, so a SIGKILL loses at most the last interval; the reader
 (`record_reader.read`) recovers a file without footer up to its last complete chunk.
+Threading: callers (link threads, Zenoh callbacks) only check and enqueue (~2 us); one writer
+thread decodes, encodes and writes, so many producers never convoy on a lock and a slow disk never
+stalls a link. `threaded=False` does the work in the caller instead (deterministic, single thread).
 
 Channels (topic -> message_encoding, schema):
   /mavlink/<link>/<rx|tx>     mavlink, schema id 0       raw frames (signatures stripped); channel
@@ -14,11 +17,13 @@ Channels (topic -> message_encoding, schema):
   /events/<kind>              json, swarm.event.<kind>   see record_events.EVENTS
   /log                        json, foxglove.Log         one line per event
 Metadata records: "run" (scenario, vehicles, targets, seed, versions, ...), "scenario" (toml), "plan" (json).
-Thread-safe: one lock around the writer; call from any thread (Zenoh callbacks included).
+Thread-safe: call from any thread.
 """
 from __future__ import annotations
 
 import json
+import logging
+import queue
 import threading
 import time
 from pathlib import Path
@@ -27,9 +32,11 @@ from typing import Any, Callable
 from mcap.writer import CompressionType, Writer
 
 from swarmlink import record_events
-from swarmlink.record_mavlink import GLOBAL_POSITION_INT, Decoder, frame_header, message_fields, \
-    message_schema, strip_signature
+from swarmlink.record_mavlink import GLOBAL_POSITION_INT, SETUP_SIGNING, Decoder, frame_header, \
+    message_fields, message_schema, strip_signature
 from swarmlink.record_summary import RunTally
+
+log = logging.getLogger("swarmlink.recorder")
 
 LIBRARY = "swarm-bridge recorder"
 _COMPRESSION = {"none": CompressionType.NONE, "lz4": CompressionType.LZ4, "zstd": CompressionType.ZSTD}
@@ -57,13 +64,13 @@ def _dumps(d: Any) -> bytes:
 class Recorder:
     def __init__(self, path: str | Path, *, chunk_size: int = 64 * 1024, flush_interval: float = 0.5,
                  compression: str = "lz4", decode: bool = True, locations: bool = True,
-                 clock_ns: Callable[[], int] = time.time_ns):
+                 threaded: bool = True, clock_ns: Callable[[], int] = time.time_ns):
         self.path = str(path)
         Path(self.path).parent.mkdir(parents=True, exist_ok=True)
         self._file = open(self.path, "wb")
         self._w = Writer(self._file, chunk_size=chunk_size, compression=_COMPRESSION[compression])
         self._w.start(profile="", library=LIBRARY)
-        self._lock = threading.RLock()
+        self._lock = threading.RLock()      # guards the writer (held by the writer thread)
         self._clock = clock_ns
         self._decode, self._locations = decode, locations
         self._decoder = Decoder()
@@ -75,16 +82,72 @@ class Recorder:
         self.signatures_stripped = 0
         self.frames_refused = 0         # SETUP_SIGNING and unsealable signed frames, never logged
         self.tally = RunTally()
-        self._closed = False
+        self._closed = False            # no more input accepted
+        self._finished = False          # file finished
         self._dirty = False
-        self._stop = threading.Event()
-        self._flusher: threading.Thread | None = None
-        if flush_interval > 0:
-            self._flusher = threading.Thread(target=self._flush_loop, args=(flush_interval,),
-                                             name="recorder-flush", daemon=True)
-            self._flusher.start()
+        self._interval = flush_interval
+        self._last_flush = time.monotonic()
+        self._q: queue.SimpleQueue | None = None
+        self._thread: threading.Thread | None = None
+        if threaded:
+            self._q = queue.SimpleQueue()
+            self._thread = threading.Thread(target=self._run, name="recorder", daemon=True)
+            self._thread.start()
 
-    # -- low level -----------------------------------------------------------------------------
+    # -- the writer side -------------------------------------------------------------------------
+    def _submit(self, fn: Callable[..., None], *args: Any) -> None:
+        if self._q is not None:
+            self._q.put((fn, args))
+        else:
+            with self._lock:
+                fn(*args)
+                self._maybe_flush()
+
+    def _run(self) -> None:
+        q = self._q
+        wait = self._interval if self._interval > 0 else None
+        while True:
+            try:
+                item = q.get(timeout=wait)
+            except queue.Empty:
+                item = None
+            with self._lock:
+                while item is not None:
+                    if item is _STOP:
+                        return
+                    fn, args = item
+                    try:
+                        fn(*args)
+                    except Exception:   # one bad input must not kill the recording
+                        log.exception("recorder: dropped one record")
+                    if self._interval > 0 and time.monotonic() - self._last_flush >= self._interval:
+                        break                   # flush now, then carry on with the queue
+                    try:
+                        item = q.get_nowait()
+                    except queue.Empty:
+                        item = None
+                self._maybe_flush()
+
+    def _maybe_flush(self) -> None:
+        if self._dirty and self._interval > 0 and time.monotonic() - self._last_flush >= self._interval:
+            self._flush_now()
+
+    def _flush_now(self) -> None:
+        if self._dirty and not self._finished:
+            self._w.flush()
+            self._dirty = False
+        self._last_flush = time.monotonic()
+
+    def flush(self) -> None:
+        """Write everything submitted so far as complete chunks and hand them to the OS."""
+        if self._q is not None and not self._closed:
+            done = threading.Event()
+            self._q.put((lambda: (self._flush_now(), done.set()), ()))
+            done.wait(30)
+        else:
+            with self._lock:
+                self._flush_now()
+
     def _schema(self, name: str, schema: dict[str, Any]) -> int:
         sid = self._schemas.get(name)
         if sid is None:
@@ -98,13 +161,6 @@ class Recorder:
             self._channels[(topic, encoding)] = cid
         return cid
 
-    def _add(self, cid: int, data: bytes, t: int) -> None:
-        seq = self._seq.get(cid, 0)
-        self._seq[cid] = seq + 1
-        self._w.add_message(cid, log_time=t, data=data, publish_time=t, sequence=seq)
-        self.messages += 1
-        self._dirty = True
-
     def _json_channel(self, topic: str, schema_name: str, schema: dict[str, Any] | Callable[[], dict]) -> int:
         cid = self._channels.get((topic, "json"))
         if cid is None:
@@ -114,17 +170,65 @@ class Recorder:
             cid = self._channel(topic, "json", sid)
         return cid
 
-    def _flush_loop(self, interval: float) -> None:
-        while not self._stop.wait(interval):
-            self.flush()
+    def _add(self, cid: int, data: bytes, t: int) -> None:
+        seq = self._seq.get(cid, 0)
+        self._seq[cid] = seq + 1
+        self._w.add_message(cid, log_time=t, data=data, publish_time=t, sequence=seq)
+        self.messages += 1
+        self._dirty = True
 
-    def flush(self) -> None:
-        """Close the chunk in progress and hand it to the OS (what makes a SIGKILL survivable)."""
-        with self._lock:
-            if self._closed or not self._dirty:
+    def _write_mavlink(self, link: str, direction: str, raw: bytes, h: Any, msg: Any, t: int) -> None:
+        cid = self._channels.get((f"/mavlink/{link}/{direction}", "mavlink"))
+        if cid is None:
+            cid = self._channel(f"/mavlink/{link}/{direction}", "mavlink", 0,
+                                {"link": link, "direction": direction, "source": "mavlink"})
+        self._add(cid, raw, t)
+        if h is None or not (self._decode or (self._locations and h.msgid == GLOBAL_POSITION_INT)):
+            return
+        if msg is None:
+            msg = self._decoder.decode(raw)
+            if msg is None:
                 return
-            self._w.flush()
-            self._dirty = False
+        if self._decode:
+            d = {k: getattr(msg, k) for k in msg.get_fieldnames()}
+            d.update(_link=link, _direction=direction, _sysid=h.sysid, _compid=h.compid, _seq=h.seq)
+            try:
+                data = _dumps(d)
+            except (ValueError, TypeError):     # NaN/inf or bytes fields: the slow, careful path
+                d.update(message_fields(msg))
+                data = _dumps(d)
+            name = h.name
+            self._add(self._json_channel(f"/mavlink_json/{name}", f"mavlink.{name}",
+                                         lambda: message_schema(name)), data, t)
+        if self._locations and h.msgid == GLOBAL_POSITION_INT and direction == "rx":
+            if self._last_fix.get(h.sysid) != msg.time_boot_ms:
+                self._last_fix[h.sysid] = msg.time_boot_ms
+                self._write_location(h.sysid, msg.lat / 1e7, msg.lon / 1e7, msg.alt / 1000.0, t)
+
+    def _write_zenoh(self, key: str, payload: bytes, t: int) -> None:
+        if payload[:1] == b"{":
+            cid = self._json_channel(key, "swarm.bus", BUS_SCHEMA)
+        else:
+            cid = self._channel(key, "application/octet-stream", 0, {"source": "zenoh"})
+        self._add(cid, payload, t)
+
+    def _write_location(self, uav: int, lat: float, lon: float, alt: float, t: int) -> None:
+        d = {"timestamp": record_events.foxglove_time(t), "frame_id": f"uav{uav}", "latitude": lat,
+             "longitude": lon, "altitude": alt, "position_covariance": [0.0] * 9, "position_covariance_type": 0}
+        self._add(self._json_channel(f"/uav/{uav}/location", "foxglove.LocationFix",
+                                     record_events.FOXGLOVE_LOCATION_FIX), _dumps(d), t)
+
+    def _write_event(self, kind: str, ev: dict[str, Any], t: int) -> None:
+        level, line = record_events.log_line(ev)
+        log_rec = {"timestamp": record_events.foxglove_time(t), "level": level, "message": line,
+                   "name": f"uav{ev['uav']}" if "uav" in ev else "swarm", "file": "", "line": 0}
+        self._add(self._json_channel(f"/events/{kind}", f"swarm.event.{kind}",
+                                     lambda: record_events.json_schema(kind)), _dumps(ev), t)
+        self._add(self._json_channel("/log", "foxglove.Log", record_events.FOXGLOVE_LOG), _dumps(log_rec), t)
+        self.tally.add(ev)
+
+    def _write_metadata(self, name: str, data: dict[str, str]) -> None:
+        self._w.add_metadata(name, data)
 
     # -- what callers record -------------------------------------------------------------------
     def mavlink(self, link: str, direction: str, frame: Any, time_ns: int | None = None) -> bool:
@@ -137,78 +241,39 @@ class Recorder:
         if not isinstance(frame, (bytes, bytearray, memoryview)):
             msg, frame = frame, frame.get_msgbuf()
         t = self._clock() if time_ns is None else time_ns
-        raw = strip_signature(frame)
-        with self._lock:
-            if self._closed:
-                return False
+        h = frame_header(frame)
+        raw: bytes | None = frame if isinstance(frame, bytes) else bytes(frame)
+        if h is not None and (h.signed or h.msgid == SETUP_SIGNING):
+            raw = strip_signature(frame)
+            h = frame_header(raw) if raw is not None else None
             if raw is None:
                 self.frames_refused += 1
                 return False
-            if len(raw) != len(frame):
-                self.signatures_stripped += 1
-            cid = self._channel(f"/mavlink/{link}/{direction}", "mavlink", 0,
-                                {"link": link, "direction": direction, "source": "mavlink"})
-            self._add(cid, raw, t)
-        h = frame_header(raw)
-        if h is None or not (self._decode or (self._locations and h.msgid == GLOBAL_POSITION_INT)):
-            return True
-        if msg is None or getattr(msg, "_header", None) is None:
-            msg = self._decoder.decode(raw)
-        if msg is None:
-            return True
-        if self._decode:
-            d = message_fields(msg)
-            d.update(_link=link, _direction=direction, _sysid=h.sysid, _compid=h.compid, _seq=h.seq)
-            name = h.name
-            with self._lock:
-                if not self._closed:
-                    self._add(self._json_channel(f"/mavlink_json/{name}", f"mavlink.{name}",
-                                                 lambda: message_schema(name)), _dumps(d), t)
-        if self._locations and h.msgid == GLOBAL_POSITION_INT and direction == "rx":
-            if self._last_fix.get(h.sysid) != msg.time_boot_ms:
-                self._last_fix[h.sysid] = msg.time_boot_ms
-                self.location(h.sysid, msg.lat / 1e7, msg.lon / 1e7, msg.alt / 1000.0, time_ns=t)
+            self.signatures_stripped += 1
+        if self._closed:
+            return False
+        self._submit(self._write_mavlink, link, direction, raw, h, msg, t)
         return True
 
     def zenoh(self, key: str, payload: bytes, time_ns: int | None = None) -> None:
         """One bus sample; JSON payloads on a json channel, anything else kept as raw bytes."""
-        t = self._clock() if time_ns is None else time_ns
-        with self._lock:
-            if self._closed:
-                return
-            if payload[:1] == b"{":
-                cid = self._json_channel(key, "swarm.bus", BUS_SCHEMA)
-            else:
-                cid = self._channel(key, "application/octet-stream", 0, {"source": "zenoh"})
-            self._add(cid, bytes(payload), t)
+        if not self._closed:
+            self._submit(self._write_zenoh, key, bytes(payload), self._clock() if time_ns is None else time_ns)
 
     def attach(self, bus: Any, key_expr: str) -> Any:
         """Tap every sample of key_expr on a `swarmlink.bus.Bus` (before loss injection)."""
         return bus.tap(key_expr, lambda key, payload: self.zenoh(key, payload))
 
     def location(self, uav: int, lat: float, lon: float, alt: float, time_ns: int | None = None) -> None:
-        t = self._clock() if time_ns is None else time_ns
-        d = {"timestamp": record_events.foxglove_time(t), "frame_id": f"uav{uav}", "latitude": lat,
-             "longitude": lon, "altitude": alt, "position_covariance": [0.0] * 9, "position_covariance_type": 0}
-        with self._lock:
-            if not self._closed:
-                self._add(self._json_channel(f"/uav/{uav}/location", "foxglove.LocationFix",
-                                             record_events.FOXGLOVE_LOCATION_FIX), _dumps(d), t)
+        """A UAV position for the map (foxglove.LocationFix), for sources other than GLOBAL_POSITION_INT."""
+        if not self._closed:
+            self._submit(self._write_location, uav, lat, lon, alt, self._clock() if time_ns is None else time_ns)
 
     def event(self, kind: str, time_ns: int | None = None, **fields: Any) -> dict[str, Any]:
         """Record one run event (see record_events.EVENTS); raises EventError for a bad one."""
         ev = record_events.validate(kind, fields)
-        t = self._clock() if time_ns is None else time_ns
-        level, line = record_events.log_line(ev)
-        log = {"timestamp": record_events.foxglove_time(t), "level": level, "message": line,
-               "name": f"uav{ev['uav']}" if "uav" in ev else "swarm", "file": "", "line": 0}
-        with self._lock:
-            if self._closed:
-                return ev
-            self._add(self._json_channel(f"/events/{kind}", f"swarm.event.{kind}",
-                                         lambda: record_events.json_schema(kind)), _dumps(ev), t)
-            self._add(self._json_channel("/log", "foxglove.Log", record_events.FOXGLOVE_LOG), _dumps(log), t)
-            self.tally.add(ev)
+        if not self._closed:
+            self._submit(self._write_event, kind, ev, self._clock() if time_ns is None else time_ns)
         return ev
 
     def write_run_info(self, *, scenario: str, vehicles: int, targets: int, seed: int | None = None,
@@ -219,19 +284,26 @@ class Recorder:
                "seed": "" if seed is None else str(seed), "versions": json.dumps(versions()),
                "started_at_ns": str(self._clock()), "mcap": self.path}
         run.update({k: v if isinstance(v, str) else json.dumps(v) for k, v in (extra or {}).items()})
-        with self._lock:
+
+        def info() -> None:
             self.tally.scenario, self.tally.vehicles, self.tally.targets = scenario, vehicles, targets
-            self._w.add_metadata("run", run)
+            self._write_metadata("run", run)
             if scenario_toml is not None:
-                self._w.add_metadata("scenario", {"name": scenario, "toml": scenario_toml})
+                self._write_metadata("scenario", {"name": scenario, "toml": scenario_toml})
             if plan is not None:
-                self._w.add_metadata("plan", {"json": json.dumps(plan)})
+                self._write_metadata("plan", {"json": json.dumps(plan)})
+        self._submit(info)
         if plan is not None:
             self.event("plan", time=0.0, plan=plan)
 
+    @property
+    def backlog(self) -> int:
+        """Inputs submitted but not yet written (threaded mode)."""
+        return self._q.qsize() if self._q is not None else 0
+
     # -- the end -------------------------------------------------------------------------------
     def summary(self) -> dict[str, Any]:
-        """The `swarm run --json` object as the recording will show it (exact after close())."""
+        """The `swarm run --json` object as the recording shows it (exact once close() returned)."""
         with self._lock:
             return self.tally.summary(self.path, self.messages)
 
@@ -243,13 +315,15 @@ class Recorder:
         return self.summary()
 
     def close(self) -> int:
-        """Finish the file (summary, indexes, footer); returns the number of messages. Idempotent."""
-        self._stop.set()
-        if self._flusher is not None and self._flusher is not threading.current_thread():
-            self._flusher.join(timeout=5)
+        """Drain, finish the file (summary, indexes, footer); returns the number of messages. Idempotent."""
+        if not self._closed:
+            self._closed = True
+            if self._thread is not None:
+                self._q.put(_STOP)
+                self._thread.join()
         with self._lock:
-            if not self._closed:
-                self._closed = True
+            if not self._finished:
+                self._finished = True
                 self._w.finish()
                 self._file.close()
         return self.messages
@@ -259,3 +333,6 @@ class Recorder:
 
     def __exit__(self, *exc: Any) -> None:
         self.close()
+
+
+_STOP = object()

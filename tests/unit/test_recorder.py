@@ -197,3 +197,13 @@ def test_not_mcap_at_all(tmp_path, content):
     p.write_bytes(content)
     with pytest.raises(RecordingError, match="not an MCAP file"):
         read(str(p))
+
+
+def test_unthreaded_mode_writes_the_same_recording(synth, tmp_path):
+    path, res = synth
+    other = str(tmp_path / "inline.mcap")
+    res2 = synth_run(other, threaded=False)
+    a, b = [], []
+    read(path, lambda ch, m: a.append((ch.topic, m.log_time, m.data)))
+    read(other, lambda ch, m: b.append((ch.topic, m.log_time, m.data)))
+    assert a == b and res2.expected == dict(res.expected, mcap=other)
