@@ -7,7 +7,9 @@ mission's slack metadata as its version) and every agent periodically publishes 
 vanished peers resolve to one owner: the highest (epoch, uav id) claim wins.
 
 Times are mission seconds of the sender's clock; activities are slackmeta masks
-(1 detect | 2 handle | 4 assess). Keys: `topic(msg, mission)` (swarmlink.bus_keys layout).
+(1 detect | 2 handle | 4 assess). Keys: `topic(msg, mission)` (swarmlink.bus_keys layout): requests,
+awards and done on broadcast keys, offers and acks addressed to the requester's inbox, claims and
+transitions on the sender's uav/<id>/event key.
 """
 from __future__ import annotations
 
@@ -118,12 +120,12 @@ def topic(msg, mission: str) -> str:
     """The bus key a collaboration message is published on."""
     if isinstance(msg, HelpRequest):
         return bus_keys.collab(mission, "request", msg.req_id)
-    if isinstance(msg, HelpOffer):
-        return bus_keys.collab(mission, "offer", msg.req_id, msg.helper)
+    if isinstance(msg, HelpOffer):       # point to point: only the requester listens (bus_keys.collab_inbox)
+        return bus_keys.collab_to(mission, msg.requester, "offer", msg.req_id, msg.helper)
     if isinstance(msg, HelpAward):
         return bus_keys.collab(mission, "award", msg.req_id)
     if isinstance(msg, HelpAck):
-        return bus_keys.collab(mission, "ack", msg.req_id, msg.helper)
+        return bus_keys.collab_to(mission, msg.requester, "ack", msg.req_id, msg.helper)
     if isinstance(msg, (TargetDone, TargetSkipped)):
         return bus_keys.collab(mission, "done", f"t{msg.target}")
     if isinstance(msg, (Claims, Transition)):

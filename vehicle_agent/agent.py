@@ -52,12 +52,13 @@ class VehicleAgent:
         self.client = MissionClient(target=(self.uav, autopilot_compid), sysid=self.uav, compid=COMPID)
         self.mission_start = mission_start
         self.publish_period = publish_period
-        self.inbox, subs = None, []
-        q1, s1 = bus.inbox(bus_keys.collab_all(self.mission), COLLAB_TYPES)
-        q2, s2 = bus.inbox(f"{bus_keys.mission_prefix(self.mission)}/uav/*/event", COLLAB_TYPES)
-        q3, s3 = bus.inbox(bus_keys.gcs(self.mission, "plan"), (GcsPlan,))
-        q4, s4 = bus.inbox(bus_keys.all_states(self.mission), (UavState,))
-        self._queues, self._subs = (q1, q2, q3, q4), [s1, s2, s3, s4]
+        keys = [(k, COLLAB_TYPES) for k in bus_keys.collab_broadcast(self.mission)] + [
+            (bus_keys.collab_inbox(self.mission, self.uav), COLLAB_TYPES),
+            (f"{bus_keys.mission_prefix(self.mission)}/uav/*/event", COLLAB_TYPES),
+            (bus_keys.gcs(self.mission, "plan"), (GcsPlan,)),
+            (bus_keys.all_states(self.mission), (UavState,))]
+        pairs = [bus.inbox(k, types) for k, types in keys]
+        self._queues, self._subs = tuple(q for q, _ in pairs), [sub for _, sub in pairs]
         self._saw_takeoff = False              # watched the mission start (else: joined it late)
         self._past_takeoff: float | None = None
         self._started_wall = wall()
@@ -371,8 +372,8 @@ class VehicleAgent:
                       predicted_end=ends[0][1] if ends else None, slack=slack, seq=max(self.seq, 0))
         claims: Claims = self.fsm.claims(now)
         try:
-            self.bus.publish(bus_keys.uav_state(self.mission, self.uav), st)
-            self.bus.publish(topic(claims, self.mission), claims)
+            self.bus.publish(bus_keys.uav_state(self.mission, self.uav), st, droppable=True)
+            self.bus.publish(topic(claims, self.mission), claims, droppable=True)
         except Exception as e:
             log.debug("agent %s: publish failed: %s", self.uav, e)
 

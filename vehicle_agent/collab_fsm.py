@@ -9,7 +9,8 @@ Roles. As a requester: on a Forecast whose predicted end of an owned target pass
 ask for help with the remaining activities (REQUESTING), collect offers for `offer_window`, award
 the best (AWARDING) and resend the award until the helper answers; accepted -> drop the work and
 watch the helper until the target is done; refused or silent -> take the target back and retry a
-new round, up to `max_rounds`, then apply the policy (continue late, or skip and report). As a
+new round, up to `max_rounds`, then apply the policy (continue late - and ask again after
+`retry_after` if still at risk - or skip and report). As a
 helper: offer only when the estimator (flight model + own deadlines) says the work fits in its
 slack (OFFERED), and on the award insert the work into its mission (ACCEPTING) and acknowledge
 only once the mission holds it.
@@ -55,6 +56,7 @@ class Config:
     insert_timeout: float = 20.0  # s a helper waits for its mission upload
     peer_dead_after: float = 5.0  # s without claims from the owner of a handed-over target
     max_rounds: int = 3           # request rounds per target before the policy applies
+    retry_after: float = 5.0      # s after "continue late" before asking again while still at risk (0: never)
     risk_margin: float = 0.0      # s a predicted end may pass a deadline before it is "at risk"
     policy: str = "continue"      # with no help: continue (late) | skip (leave it, report)
     collaborate: bool = True      # False (--no-collab): never ask for help
@@ -165,7 +167,7 @@ class CollabFSM:
         self.state = N
         self.owned: dict[int, Owned] = {o.target: o for o in owned}
         self.closed: set[int] = set()        # done or skipped, by anyone
-        self.late: set[int] = set()          # policy "continue" applied: no more requests for these
+        self.late: dict[int, float] = {}     # policy "continue" applied: no requests for these until then
         self.forecast: dict[int, tuple[float, int]] = {}
         self.requests = self.granted = 0     # counters for reports
         self._n = 0
@@ -288,7 +290,7 @@ class CollabFSM:
             return
         for t, end, done in f.ends:
             o = self.owned.get(t)
-            if o is None or t in self.late or t in self.closed or end <= o.deadline + self.cfg.risk_margin:
+            if o is None or now < self.late.get(t, -1.0) or t in self.closed or end <= o.deadline + self.cfg.risk_margin:
                 continue
             remaining = o.activities & ~done
             if remaining:
@@ -380,7 +382,7 @@ class CollabFSM:
             self._out.append(TargetSkipped(uav=self.uav, target=r.target, epoch=o.epoch, reason=why, time=now))
             self._goto(N, "skip", now, r.target, r.req_id, why)
         else:
-            self.late.add(r.target)
+            self.late[r.target] = now + self.cfg.retry_after if self.cfg.retry_after > 0 else float("inf")
             self._goto(N, "continue_late", now, r.target, r.req_id, why)
 
     # -- helper ------------------------------------------------------------------------------

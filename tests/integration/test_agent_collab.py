@@ -170,6 +170,9 @@ def fly(collab: bool, bus_loss: float = 0.0, sim_limit: float = 160.0, restart_h
             if emu.error is not None:
                 raise emu.error
         errors = sum(a.errors for a in agents)
+        debug = {a.uav: dict(start=a.mission_start, state=a.fsm and a.fsm.state.value, seq=a.seq,
+                             hold=a.hold_since, edits=len(a._edits), op=a._op_kind if a._op else "",
+                             saw=a._saw_takeoff, errors=a.errors, bus=a.bus.counters) for a in agents}
     finally:
         for a in agents:
             a.stop()
@@ -181,7 +184,7 @@ def fly(collab: bool, bus_loss: float = 0.0, sim_limit: float = 160.0, restart_h
         emu.stop()
     holder = {t: m.uav for t, m in done.items()}
     return {"done": dict(done), "holder": holder, "late": sorted(t for t, m in done.items() if m.late),
-            "errors": errors, **seen}
+            "errors": errors, "debug": debug, **seen}
 
 
 @pytest.fixture(scope="module")

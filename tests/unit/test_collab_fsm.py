@@ -128,7 +128,12 @@ def test_award_timeout_takes_back_then_policy_continue():
     out = fsm.poll(t + 1.0)                                     # round 2: nobody offers
     assert one(out, Transition).event == "continue_late" and fsm.state is State.NORMAL
     assert 7 in fsm.owned and 7 in fsm.late
-    assert at_risk(fsm, t + 2) == []                            # no more requests for it
+    assert at_risk(fsm, t + 2) == []                            # no more requests for it ...
+    assert one(at_risk(fsm, t + 6.1), HelpRequest).round == 1   # ... until retry_after, if still at risk
+    never = requester(max_rounds=1, retry_after=0)
+    at_risk(never, 0.0)
+    never.poll(1.0)
+    assert at_risk(never, 1000.0) == []
 
 
 def test_no_offer_rounds_then_policy_skip():
