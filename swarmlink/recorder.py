@@ -81,7 +81,8 @@ class Recorder:
         self.messages = 0               # message records written so far
         self.signatures_stripped = 0
         self.frames_refused = 0         # SETUP_SIGNING and unsealable signed frames, never logged
-        self.tally = RunTally()
+        self.tally = RunTally()         # updated by event() in the caller's thread
+        self._tally_lock = threading.Lock()
         self._closed = False            # no more input accepted
         self._finished = False          # file finished
         self._dirty = False
@@ -225,7 +226,6 @@ class Recorder:
         self._add(self._json_channel(f"/events/{kind}", f"swarm.event.{kind}",
                                      lambda: record_events.json_schema(kind)), _dumps(ev), t)
         self._add(self._json_channel("/log", "foxglove.Log", record_events.FOXGLOVE_LOG), _dumps(log_rec), t)
-        self.tally.add(ev)
 
     def _write_metadata(self, name: str, data: dict[str, str]) -> None:
         self._w.add_metadata(name, data)
@@ -273,6 +273,8 @@ class Recorder:
         """Record one run event (see record_events.EVENTS); raises EventError for a bad one."""
         ev = record_events.validate(kind, fields)
         if not self._closed:
+            with self._tally_lock:      # at once, in the caller's thread: live status reads the tally
+                self.tally.add(ev)
             self._submit(self._write_event, kind, ev, self._clock() if time_ns is None else time_ns)
         return ev
 
@@ -285,8 +287,10 @@ class Recorder:
                "started_at_ns": str(self._clock()), "mcap": self.path}
         run.update({k: v if isinstance(v, str) else json.dumps(v) for k, v in (extra or {}).items()})
 
-        def info() -> None:
+        with self._tally_lock:
             self.tally.scenario, self.tally.vehicles, self.tally.targets = scenario, vehicles, targets
+
+        def info() -> None:
             self._write_metadata("run", run)
             if scenario_toml is not None:
                 self._write_metadata("scenario", {"name": scenario, "toml": scenario_toml})
@@ -304,7 +308,7 @@ class Recorder:
     # -- the end -------------------------------------------------------------------------------
     def summary(self) -> dict[str, Any]:
         """The `swarm run --json` object as the recording shows it (exact once close() returned)."""
-        with self._lock:
+        with self._tally_lock:
             return self.tally.summary(self.path, self.messages)
 
     def finish(self, *, sim_time_s: float, wall_time_s: float) -> dict[str, Any]:
