@@ -214,8 +214,12 @@ class VehicleAgent:
             else:
                 log.warning("agent %s: mission upload failed: %s", self.uav, op.result.message)
             if edit.get("req_id"):
-                self._act(self.fsm.handle(WorkInserted(edit["req_id"], op.result.ok), self.mission_time() or 0.0),
-                          self.mission_time() or 0.0)
+                now = self.mission_time() or 0.0
+                try:
+                    self._act(self.fsm.handle(WorkInserted(edit["req_id"], op.result.ok), now), now)
+                except CollabProtocolError as e:        # the FSM was rebuilt from a new mission meanwhile
+                    self.errors += 1
+                    log.warning("agent %s: %s", self.uav, e)
             elif not op.result.ok:
                 self._edits.insert(0, edit["action"])     # reclaims and removals are retried
 
