@@ -96,3 +96,23 @@ def test_lossy_relay_30_percent_each_way_100_items():
         shell.stop()
     assert partial == []
     assert relay.stats["dropped"] > 50 and relay.stats["duplicated"] > 0
+
+
+def test_two_ground_stations_at_once():
+    """A second GCS that starts an upload mid-transfer is DENIED; the first completes; never a mix."""
+    shell = VehicleShell(heartbeat_interval=0.2, item_timeout=2.0).start()   # a long window, not a race
+    big, small = items(400, tag=1), items(5, tag=2)
+    try:
+        with Gcs(shell.address, 255) as a, Gcs(shell.address, 254) as b:
+            a.connect(5)
+            b.connect(5)
+            a.send(M.MAVLink_mission_count_message(1, 1, len(big), 0))      # A's upload is under way
+            assert a.driver.run_until(lambda: shell.mission.state.value == "receiving", 10)
+            rb = b.upload(small)
+            assert rb.status == "nack" and "MAV_MISSION_DENIED" in rb.message, rb
+            assert shell.mission.items() == ()
+            ra = a.upload(big)                                             # same GCS: restarts, completes
+            assert ra.ok, ra
+            assert shell.mission.items() == tuple(big)
+    finally:
+        shell.stop()
