@@ -280,6 +280,7 @@ class Fleet:
             self.monitor()
         finally:
             self.state = "finished"
+            self._last_status = -1e9
             self._idle()
         return self.result()
 

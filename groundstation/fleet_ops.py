@@ -36,6 +36,7 @@ class Operator:
             self.inboxes.append(q)
             self._subs.append(s)
         self.replies: list[CommandReply] = []
+        self._answered: dict[str, CommandReply] = {}     # request id -> reply (operators resend until answered)
 
     def close(self) -> None:
         for s in self._subs:
@@ -74,6 +75,8 @@ class Operator:
     def _reply(self, req_id: str, ok: bool, text: str) -> None:
         r = CommandReply(id=req_id, ok=ok, text=text, time=self.fleet.mission_time())
         self.replies.append(r)
+        if req_id:
+            self._answered[req_id] = r
         self.fleet.say(f"operator command {req_id}: {'ok' if ok else 'refused'}: {text}",
                        "info" if ok else "warning")
         if req_id:
@@ -82,6 +85,9 @@ class Operator:
     def _command(self, c: GcsCommand) -> None:
         f = self.fleet
         rid = str(c.args.get("id", ""))
+        if rid in self._answered:                      # a resend: answer again, act once
+            self.bus.publish(reply_key(self.mission, rid), self._answered[rid])
+            return
         if c.command in MODE_COMMANDS:
             which = [v for v in f.alive() if c.uav in (0, v.uav)]
             if not which:
@@ -126,25 +132,27 @@ class Operator:
                                + (" (cannot be met)" if late else ""))
 
     # -- outputs -------------------------------------------------------------------------------
-    def rows(self) -> list[dict]:
-        return status_rows(self.fleet)
-
     def publish_status(self) -> None:
-        f = self.fleet
-        t = f.mission_time()
-        s = f.tally.summary("", 0)
-        late = sum(1 for e in f.done.values() if e["late"])
+        snap = status_snapshot(self.fleet)
         try:
             self.bus.publish(bus_keys.gcs(self.mission, "status"),
-                             GcsStatus(time=t, vehicles=len(f.vehicles), targets_completed=len(f.done),
-                                       late_targets=late, state=f.state))
-            self.bus.publish(status_key(self.mission), FleetStatus(
-                mission=self.mission, time=t, state=f.state, targets=len(f.deadlines), targets_completed=len(f.done),
-                late_targets=late, rows=tuple(self.rows()), collaboration_requests=s["collaboration_requests"],
-                collaborations_granted=s["collaborations_granted"],
-                mcap=f.recorder.path if f.recorder is not None else ""))
+                             GcsStatus(time=snap["time"], vehicles=len(snap["rows"]),
+                                       targets_completed=snap["targets_completed"],
+                                       late_targets=snap["late_targets"], state=snap["state"]))
+            self.bus.publish(status_key(self.mission), FleetStatus(**snap))
         except Exception:                          # a closed bus at shutdown
             pass
+
+
+def status_snapshot(fleet) -> dict:
+    """The FleetStatus fields of the run now, as a dict (what the view renders and the bus carries)."""
+    s = fleet.tally.summary("", 0)
+    return {"mission": fleet.scenario.mission.name, "time": round(fleet.mission_time(), 2), "state": fleet.state,
+            "targets": len(fleet.deadlines), "targets_completed": len(fleet.done),
+            "late_targets": sum(1 for e in fleet.done.values() if e["late"]), "rows": tuple(status_rows(fleet)),
+            "collaboration_requests": s["collaboration_requests"],
+            "collaborations_granted": s["collaborations_granted"],
+            "mcap": fleet.recorder.path if fleet.recorder is not None else ""}
 
 
 def status_rows(fleet) -> list[dict]:

@@ -2,15 +2,30 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 HELP = "run missions/demo.toml end to end with a human-readable report"
+DEMO_SPEED = 5.0          # the demo's ~230 mission seconds then take about a minute
+DESCRIPTION = f"""`swarm run missions/demo.toml` with the demo defaults (speed x{DEMO_SPEED:g}, collaboration on):
+5 heterogeneous UAVs, 20 targets with deadlines, a tower block to fly around, and UAV 2 held for
+60 s at t = 40 s, so its peers must take over work to keep every deadline. Prints a live table,
+then a report and where the recording is (`swarm replay FILE` summarises it)."""
+
+
+def demo_file() -> str:
+    here = Path(__file__).resolve().parents[2] / "missions" / "demo.toml"
+    return str(here if here.exists() else Path("missions") / "demo.toml")
 
 
 def register(p: argparse.ArgumentParser) -> None:
-    p.epilog = "Not available yet: lands with issue #6."
+    from groundstation.commands.run import add_options
+    p.add_argument("--scenario", default=None, metavar="FILE", help="another scenario (default missions/demo.toml)")
+    add_options(p, speed=DEMO_SPEED)
 
 
 def run(args: argparse.Namespace) -> int:
-    from groundstation.cli import not_landed
-
-    return not_landed("demo", 6, "the fleet runtime")
+    from groundstation.commands.run import execute
+    path = args.scenario or demo_file()
+    intro = (f"swarm demo: {path} at x{args.speed:g} - planning, starting the emulator, the agents and the bus; "
+             "`swarm status` in another terminal shows the same table")
+    return execute(args, path, human_intro=None if args.json else intro)

@@ -2,15 +2,34 @@
 from __future__ import annotations
 
 import argparse
+import math
 
 HELP = "add a target to the live swarm at execution time"
+DESCRIPTION = """`swarm target add --position X Y Z --deadline D [--id N]`: a target known only now (local ENU
+metres, deadline in mission seconds). The live run inserts it into the remaining route of the UAV
+that finishes it earliest without breaking any deadline (re-planning that UAV and re-uploading its
+mission), or, when none can, where it is least late, and says which."""
 
 
 def register(p: argparse.ArgumentParser) -> None:
-    p.epilog = "Not available yet: lands with issue #6."
+    from groundstation.commands.status import add_bus_options
+    sub = p.add_subparsers(dest="action", metavar="ACTION")
+    sub.required = True
+    a = sub.add_parser("add", help="add one target")
+    a.add_argument("--position", type=float, nargs=3, required=True, metavar=("X", "Y", "Z"))
+    a.add_argument("--deadline", type=float, required=True, metavar="D", help="mission seconds")
+    a.add_argument("--id", type=int, metavar="N", help="target id (default: the next free one)")
+    add_bus_options(a)
 
 
 def run(args: argparse.Namespace) -> int:
-    from groundstation.cli import not_landed
-
-    return not_landed("target", 6, "the fleet runtime")
+    from groundstation.cli import CliError
+    from groundstation.commands.command import send
+    if not all(math.isfinite(x) for x in list(args.position) + [args.deadline]) or args.deadline <= 0:
+        raise CliError("--position needs three finite numbers and --deadline a positive one", 2)
+    extra = {"position": list(args.position), "deadline": args.deadline}
+    if args.id is not None:
+        if args.id < 1:
+            raise CliError("--id must be positive", 2)
+        extra["target"] = args.id
+    return send(args, "add_target", 0, extra)
