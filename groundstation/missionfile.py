@@ -181,6 +181,29 @@ def format_plan(mf: MissionFile) -> str:
     return json.dumps(doc, indent=2) + "\n"
 
 
+# ---- the seq-0 home seam ----------------------------------------------------------------------------
+def home_is_item0(autopilot: int | None) -> bool:
+    """ArduPilot keeps home as mission item 0; PX4 and the rest do not (QGroundControl's rule too)."""
+    return autopilot == M.MAV_AUTOPILOT_ARDUPILOTMEGA
+
+
+def to_vehicle(items, autopilot: int | None) -> tuple[MissionItem, ...]:
+    """File items (item 0 = home) as the vehicle wants them: as is for ArduPilot, without home otherwise."""
+    items = tuple(items)
+    if home_is_item0(autopilot) or not items:
+        return items
+    return _seq(items[1:], MIS)
+
+
+def from_vehicle(items, autopilot: int | None, home: MissionItem | None = None) -> tuple[MissionItem, ...]:
+    """Vehicle items as a file holds them: a home item 0 is put in front for autopilots that have none."""
+    items = tuple(items)
+    if home_is_item0(autopilot):
+        return items
+    home = home or MissionItem(seq=0, frame=M.MAV_FRAME_GLOBAL, command=M.MAV_CMD_NAV_WAYPOINT, current=1)
+    return _seq((home, *items), MIS)
+
+
 # ---- files ----------------------------------------------------------------------------------------
 def is_plan(path: str | Path) -> bool:
     return Path(path).suffix.lower() == ".plan"

@@ -34,6 +34,9 @@ def _common(p: argparse.ArgumentParser) -> None:
                    help="protocol timeout per answer (default 1.5 s; 0.25 s between items)")
     p.add_argument("--retries", type=int, default=5, help="re-sends before giving up (default 5)")
     p.add_argument("--signing-key", metavar="FILE", help="MAVLink 2 signing key (32 bytes, raw or hex)")
+    p.add_argument("--raw", action="store_true", help="no seq-0 home translation: the file's items go over "
+                   "MAVLink as they are (default: item 0 = home is dropped for non-ArduPilot vehicles on upload and "
+                   "a placeholder home put back on download)")
     p.add_argument("--json", action="store_true", help="print a JSON result object last on stdout")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
 
@@ -145,11 +148,13 @@ def run(args: argparse.Namespace) -> int:
             code = TYPES[t]
             if args.action == "upload":
                 items = list(f.by_type(code))
+                if code == 0 and not args.raw:
+                    items = list(missionfile.to_vehicle(items, peer.autopilot))
                 res = gcs.upload(items, code, _Progress(f"upload {t}", len(items), args.quiet))
                 n = len(items)
             elif args.action == "download":
                 res, got = gcs.download(code, _Progress(f"download {t}", 0, args.quiet))
-                downloaded[t] = got
+                downloaded[t] = missionfile.from_vehicle(got, peer.autopilot) if code == 0 and not args.raw else got
                 n = len(got)
             else:
                 res = gcs.clear(code)

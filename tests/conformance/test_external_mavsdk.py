@@ -101,3 +101,43 @@ def test_our_client_against_mavsdk_mission_raw_server():
     assert r.ok and [(i.x, i.command) for i in got] == [(i.x, i.command) for i in items]
     assert res["clear"].ok
     assert incoming and incoming[0] == 80
+
+
+def test_cli_against_mavsdk_vehicle_drops_home_item(tmp_path):
+    """MAVSDK's server is not ArduPilot: `swarm mission upload` leaves out the WPL's home item 0 and
+    `download` puts a placeholder home back, so files keep the QGC/MAVProxy convention."""
+    from groundstation.cli import main
+    port = _free_udp_port()
+    rows = ["QGC WPL 110", "0\t1\t0\t16\t0\t0\t0\t0\t47.397742\t8.545594\t488\t1"]
+    rows += [f"{k}\t0\t3\t16\t0\t0\t0\t0\t{47.3978 + k * 1e-4:.7f}\t8.5456\t30\t1" for k in range(1, 8)]
+    (tmp_path / "m.txt").write_text("\n".join(rows) + "\n")
+    codes = []
+
+    def cli():
+        addr = f"udpout:127.0.0.1:{port}"
+        codes.append(main(["mission", "upload", str(tmp_path / "m.txt"), "--to", addr, "-q"]))
+        codes.append(main(["mission", "download", "--from", addr, "--out", str(tmp_path / "got.txt"), "-q"]))
+
+    async def run():
+        async with Mavsdk(Configuration.create_with_component_type(ComponentType.AUTOPILOT)) as sdk:
+            await sdk.add_any_connection(f"udpin://127.0.0.1:{port}")
+            server = MissionRawServerAsync(await sdk.server_component())
+            incoming = []
+
+            async def listen():
+                async for result, plan in server.subscribe_incoming_mission():
+                    incoming.append(plan.mission_items)
+            task = asyncio.create_task(listen())
+            th = threading.Thread(target=cli)
+            th.start()
+            while th.is_alive():
+                await asyncio.sleep(0.05)
+            task.cancel()
+            return incoming
+
+    incoming = asyncio.run(asyncio.wait_for(run(), 60))
+    assert codes == [0, 0]
+    assert len(incoming[0]) == 7 and incoming[0][0].x == int(round((47.3978 + 1e-4) * 1e7))
+    from groundstation import missionfile
+    got = missionfile.read(tmp_path / "got.txt").mission
+    assert len(got) == 8 and got[0].x == 0 and got[1].x == incoming[0][0].x

@@ -103,3 +103,13 @@ def test_plan_errors(tmp_path):
         mf.read(tmp_path / "missing.plan")
     with pytest.raises(mf.MissionFileError, match="use a .plan"):
         mf.write(tmp_path / "x.txt", mf.parse_plan(json.dumps(PLAN)))
+
+
+def test_home_seam_per_autopilot():
+    f = mf.parse_wpl(WPL)
+    assert mf.to_vehicle(f.mission, M.MAV_AUTOPILOT_ARDUPILOTMEGA) == f.mission
+    px4 = mf.to_vehicle(f.mission, M.MAV_AUTOPILOT_PX4)
+    assert len(px4) == 4 and [i.seq for i in px4] == [0, 1, 2, 3] and px4[0].command == 22
+    back = mf.from_vehicle(px4, M.MAV_AUTOPILOT_PX4)
+    assert len(back) == 5 and back[0].current == 1 and back[1:] == tuple(i for i in f.mission[1:])
+    assert mf.from_vehicle(f.mission, M.MAV_AUTOPILOT_ARDUPILOTMEGA) == f.mission
