@@ -49,7 +49,6 @@ from .items import GLOBAL_FRAMES, MissionItem, mavlink
 
 TYPES = (mavlink.MAV_MISSION_TYPE_MISSION, mavlink.MAV_MISSION_TYPE_FENCE, mavlink.MAV_MISSION_TYPE_RALLY)
 DEFAULT_FRAMES = frozenset(GLOBAL_FRAMES | {mavlink.MAV_FRAME_MISSION, mavlink.MAV_FRAME_LOCAL_NED})
-MAV_RESULT_CANCELLED = 6  # newer MAVLink; not in pymavlink 2.4.50's enum
 
 
 @dataclass(frozen=True)
