@@ -57,7 +57,8 @@ class Config:
     peer_dead_after: float = 5.0  # s without claims from the owner of a handed-over target
     max_rounds: int = 3           # request rounds per target before the policy applies
     retry_after: float = 5.0      # s after "continue late" before asking again while still at risk (0: never)
-    risk_margin: float = 0.0      # s a predicted end may pass a deadline before it is "at risk"
+    risk_margin: float = 0.0      # s added to a planned target's deadline for "at risk" (< 0: ask early);
+                                  # work taken over from a peer is at risk only past its deadline
     policy: str = "continue"      # with no help: continue (late) | skip (leave it, report)
     collaborate: bool = True      # False (--no-collab): never ask for help
 
@@ -169,6 +170,7 @@ class CollabFSM:
         self.closed: set[int] = set()        # done or skipped, by anyone
         self.late: dict[int, float] = {}     # policy "continue" applied: no requests for these until then
         self.forecast: dict[int, tuple[float, int]] = {}
+        self.taken = {o.target for o in self.owned.values() if o.epoch > 0}   # received from peers: no margin
         self.requests = self.granted = 0     # counters for reports
         self._n = 0
         self._peers: dict[int, float] = {}
@@ -290,7 +292,8 @@ class CollabFSM:
             return
         for t, end, done in f.ends:
             o = self.owned.get(t)
-            if o is None or now < self.late.get(t, -1.0) or t in self.closed or end <= o.deadline + self.cfg.risk_margin:
+            margin = 0.0 if t in self.taken else self.cfg.risk_margin
+            if o is None or now < self.late.get(t, -1.0) or t in self.closed or end <= o.deadline + margin:
                 continue
             remaining = o.activities & ~done
             if remaining:
@@ -312,7 +315,8 @@ class CollabFSM:
         self._out.append(self._req)
 
     def _collect_offer(self, m: HelpOffer, now: float) -> None:
-        if m.req_id == self._req.req_id and m.requester == self.uav:
+        mine = self.forecast.get(m.target, (float("inf"),))[0]
+        if m.req_id == self._req.req_id and m.requester == self.uav and m.finish < mine:   # only real help
             self._offers[m.helper] = m
 
     def _offers_closed(self, now: float) -> None:
@@ -390,7 +394,7 @@ class CollabFSM:
         if m.requester == self.uav or m.target in self.owned or m.target in self.closed or m.req_id in self._decisions:
             return
         q = self.estimator(m, now)
-        if q is None or q.finish > m.deadline + self.cfg.risk_margin:     # it would be at risk itself
+        if q is None or q.finish > m.deadline:
             return
         self._req = m
         self._offer = HelpOffer(req_id=m.req_id, helper=self.uav, requester=m.requester, target=m.target,
@@ -437,6 +441,7 @@ class CollabFSM:
         a = self._award
         if ok:
             self.owned[a.target] = Owned(a.target, a.epoch, a.position, a.deadline, a.activities)
+            self.taken.add(a.target)
         else:
             self._out.append(RemoveWork(a.target, a.activities, "insert_failed"))
         ack = HelpAck(a.req_id, self.uav, a.requester, a.target, a.epoch, ok, now)

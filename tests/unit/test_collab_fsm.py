@@ -309,3 +309,20 @@ def test_config_validation():
         Config(policy="panic")
     with pytest.raises(ValueError):
         Config(offer_valid=6.0, award_timeout=5.0)
+
+
+def test_offers_no_better_than_doing_it_yourself_are_ignored():
+    fsm = requester()
+    req = one(at_risk(fsm), HelpRequest)                      # own forecast: 130
+    fsm.handle(offer(req, 2, finish=131.0), 10.1)
+    out = fsm.poll(11.0)
+    assert of(out, HelpAward) == [] and one(out, HelpRequest).round == 2
+
+
+def test_risk_margin_applies_to_planned_targets_only():
+    cfg = dict(risk_margin=-15.0)
+    fsm = CollabFSM(1, [owned(t=7, deadline=100.0), Owned(8, 1, POS, 100.0)], lambda r, n: None, Config(**cfg))
+    assert fsm.handle(Forecast(((8, 90.0, 0),)), 0.0) == []          # taken over (epoch 1): at risk only past 100
+    assert one(fsm.handle(Forecast(((7, 90.0, 0),)), 0.0), HelpRequest).target == 7   # planned: 90 > 100 - 15
+    h = helper(quote=Quote(finish=95.0, detour=1.0), **cfg)
+    assert one(h.handle(request(), 0.0), HelpOffer)              # 95 <= deadline 100: worth offering
