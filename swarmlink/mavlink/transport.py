@@ -36,8 +36,10 @@ class Connection:
             raise TransportError(f"cannot open {address!r}: {e}") from e
         self.conn.mav.robust_parsing = True
         self._datagrams = isinstance(self.conn, mavutil.mavudp)
+        self.signing = None                 # swarmlink.signing.Guard: what it rejected, and why
         if signing_key is not None:
-            self.conn.setup_signing(signing_key, sign_outgoing=True)
+            from swarmlink.signing import protect
+            self.signing = protect(self.conn.mav, signing_key)
         self.bad_data = 0
         self.sent = 0
         self.received = 0
