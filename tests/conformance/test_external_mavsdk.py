@@ -9,6 +9,7 @@ import pytest
 mavsdk = pytest.importorskip("mavsdk")
 from mavsdk.asyncio import ComponentType, Configuration, Mavsdk  # noqa: E402
 from mavsdk.asyncio.plugins.mission_raw import MissionItem as SdkItem, MissionRawAsync  # noqa: E402
+from mavsdk.asyncio.plugins.action import ActionAsync  # noqa: E402
 from mavsdk.asyncio.plugins.mission_raw_server import MissionRawServerAsync  # noqa: E402
 
 from swarmlink.mavlink.gcs import Gcs  # noqa: E402
@@ -47,6 +48,12 @@ def test_mavsdk_client_against_our_server():
             await mr.clear_mission()
             # MAVSDK "clears" an ArduPilot mission by uploading a lone placeholder item (ArduPilot keeps home)
             assert len(shell.mission.items()) <= 1
+            # the command protocol: MAVSDK's COMMAND_LONG sender against our CommandServer
+            action = ActionAsync(system)
+            await action.arm()
+            assert shell.armed
+            await action.disarm()
+            assert not shell.armed
     try:
         asyncio.run(asyncio.wait_for(main(), 60))
     finally:
