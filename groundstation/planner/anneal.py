@@ -24,6 +24,8 @@ from groundstation.planner.evaluator import route_kernel
 from groundstation.planner.instance import Instance
 
 N_NEIGH = 12
+FEASIBLE_TARGET = 0.4
+ADAPT_EVERY = 200
 
 
 @dataclass
@@ -45,23 +47,42 @@ class Annealer:
         self.use_waits = self.with_flex
         n = inst.n
         speed = float(max(t.cruise_speed for t in inst.scenario.uav_types))
-        self.lam = {"time": 10.0, "distance": 10.0 * speed, "flexibility": 20.0 * (2 * len(inst.setc[0]) + 1)
-                    if n else 1.0, "weighted": 0.0}[objective]
+        # lateness penalty per second, adapted during the search (as HGS does) so that about
+        # FEASIBLE_TARGET of the visited states meet every deadline: low enough to cross
+        # infeasible regions (e.g. to empty a UAV whose start is far), high enough to come back.
+        self.lam0 = {"time": 1.0, "distance": speed, "flexibility": 2.0 * (2 * len(inst.setc[0]) + 1)
+                     if n else 1.0, "weighted": 0.0}[objective]
+        self.lam = self.lam0
         d = inst.dist[:n, :n] + np.eye(n) * 1e18 if n else np.zeros((0, 0))
         k = min(N_NEIGH, max(n - 1, 0))
         self.neigh = [list(map(int, np.argsort(d[i], kind="stable")[:k])) for i in range(n)]
         self.wscale = float(np.mean(inst.work)) if inst.m else 1.0
+        self.dr = inst.dist_rows()
+        self.ret_d = inst.ret_dist.tolist()
+        self.prefilter = objective == "distance"
+        self.t0_scale = 1.0        # initial temperature: accept the median worsening move with p = 1/2
+        self.t_end_ratio = 1e-4    # final temperature of each run, relative to the initial one
 
     # -- scoring ------------------------------------------------------------------------------
     def _stats(self, m: int, seq: list[int]) -> tuple[float, float, float, float]:
         return route_kernel(self.inst, m, seq, self.waits, self.with_flex)
+
+    def _dist(self, m: int, seq: list[int]) -> float:
+        """Flight distance of a route alone: the cheap bound the distance search prefilters with."""
+        if not seq:
+            return 0.0
+        dr = self.dr
+        d = dr[self.inst.n + m][seq[0]] + sum(dr[a][b] for a, b in zip(seq, seq[1:]))
+        if self.inst.returns:
+            d += self.ret_d[seq[-1]][m]
+        return d
 
     def _cost(self, D: float, E: float, T: float, F: float, Esum: float) -> float:
         o = self.objective
         if o == "time":
             prim = E + 1e-3 * Esum
         elif o == "distance":
-            prim = D + 1e-4 * Esum
+            prim = D
         elif o == "flexibility":
             prim = -F + 1e-4 * D
         else:
@@ -166,8 +187,8 @@ class Annealer:
             c2 = self._trial(ch, wc, st, D, T, F, Esum)[0]
             if c2 > cur:
                 ups.append(c2 - cur)
-        t0 = (float(np.median(ups)) if ups else 1.0) / math.log(2.0)
-        t_end = t0 * 1e-4
+        t0 = self.t0_scale * (float(np.median(ups)) if ups else 1.0) / math.log(2.0)
+        t_end = t0 * self.t_end_ratio
         runs = max(1, restarts + 1)
         check_every = 128
         now = t_start
@@ -188,6 +209,7 @@ class Annealer:
             run_time = None if time_limit is None else time_limit / runs
             r_start, r_it = now, 0
             temp = hot
+            adapt, n_ok = self.objective != "weighted", 0
             while True:
                 if run_iters is not None:
                     if r_it >= run_iters:
@@ -203,12 +225,33 @@ class Annealer:
                         if frac >= 1.0:
                             break
                         temp = hot * (t_end / hot) ** frac
+                if adapt and r_it % ADAPT_EVERY == 0 and r_it:
+                    frac_ok, n_ok = n_ok / ADAPT_EVERY, 0
+                    if frac_ok < FEASIBLE_TARGET - 0.1:
+                        self.lam = min(self.lam * 1.3, self.lam0 * 1e3)
+                    elif frac_ok > FEASIBLE_TARGET + 0.1:
+                        self.lam = max(self.lam / 1.3, self.lam0 * 1e-2)
+                    cur = self._cost(D, max(x[1] for x in st), T, F, Esum)
                 ch, wc = self._propose()
-                c2, new_st, nD, nT, nF, nE = self._trial(ch, wc, st, D, T, F, Esum)
                 it += 1
                 r_it += 1
+                u = self.rng.random()
+                thr = -temp * math.log(u) if u > 0.0 else math.inf    # accept iff delta <= thr
+                if self.prefilter:
+                    # lateness only adds cost: if the touched routes are on time now, the distance
+                    # change alone bounds the cost change from below
+                    lb, exact = 0.0, True
+                    for m, seq in ch:
+                        if st[m][2] > 0.0:
+                            exact = False
+                            break
+                        lb += self._dist(m, seq) - st[m][0]
+                    if exact and lb > thr:
+                        n_ok += T <= 1e-6
+                        continue
+                c2, new_st, nD, nT, nF, nE = self._trial(ch, wc, st, D, T, F, Esum)
                 dlt = c2 - cur
-                if dlt <= 0.0 or self.rng.random() < math.exp(-dlt / temp):
+                if dlt <= thr:
                     for (m, seq), s in zip(ch, new_st):
                         self.routes[m] = seq
                         st[m] = s
@@ -221,6 +264,7 @@ class Annealer:
                     if key < best_key:
                         best_key, best_at = key, it
                         best = ([r[:] for r in self.routes], self.waits[:])
+                n_ok += T <= 1e-6
             if time_limit is not None and now - t_start >= time_limit:
                 break
         return Result(best[0], np.array(best[1]), it, best_at, best_key)
