@@ -1,16 +1,181 @@
-"""`swarm emulate`: run N emulated MAVLink autopilots on UDP loopback."""
+"""`swarm emulate`: run N emulated MAVLink autopilots (ArduCopter personality) on UDP loopback."""
 from __future__ import annotations
 
 import argparse
+import json
+import logging
+import math
+import signal
+import sys
+import threading
+import time
 
 HELP = "run N emulated MAVLink autopilots on UDP loopback"
+DESCRIPTION = """Run emulated ArduCopter autopilots in one process, no SITL needed.
+
+Vehicle with system id k listens on UDP 127.0.0.1:(P + k - 1) and answers every address that
+talked to it recently, so MAVProxy, MAVSDK, QGroundControl and `swarm` can connect at the same
+time with udpout-style addresses. More than 250 vehicles become several MAVLink networks, system
+ids 1-250 each, on base ports P, P+250, P+500, ...
+
+  swarm emulate --vehicles 10
+  swarm emulate --scenario missions/demo.toml --speed 5
+  mavproxy.py --master=udpout:127.0.0.1:14560          # vehicle 1
+  swarm emulate --vehicles 250 --gcs 127.0.0.1:14550   # also push everything to a listening GCS
+
+With --lockstep, sim time advances only on commands read from stdin, one per line:
+`step N` (ticks), `advance S` (sim seconds), `state` (prints a JSON line per vehicle), `quit`."""
 
 
 def register(p: argparse.ArgumentParser) -> None:
-    p.epilog = "Not available yet: lands with issue #4."
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument("--vehicles", type=int, metavar="N", help="N identical vehicles on a 10 m grid")
+    src.add_argument("--scenario", metavar="FILE", help="UAV types, starts, obstacles, disturbances from a scenario")
+    p.add_argument("--base-port", type=int, default=14560, metavar="P", help="vehicle k on P+k-1 (default 14560; "
+                   "0 = any free ports, logged)")
+    p.add_argument("--speed", type=float, default=1.0, metavar="X", help="time acceleration (default 1; 0 = as fast "
+                   "as possible)")
+    p.add_argument("--lockstep", action="store_true", help="advance sim time only on stdin commands")
+    p.add_argument("--gcs", metavar="HOST:PORT", help="also push every vehicle's traffic to this listening GCS")
+    p.add_argument("--seed", type=int, default=0, help="seed of the link impairment (default 0)")
+    p.add_argument("--loss", type=float, default=0.0, metavar="P", help="datagram loss probability, each way")
+    p.add_argument("--duplicate", type=float, default=0.0, metavar="P", help="datagram duplication probability")
+    p.add_argument("--reorder", type=float, default=0.0, metavar="P", help="probability a datagram is held back")
+    p.add_argument("--delay", type=float, default=0.0, metavar="MS", help="one-way link delay in milliseconds")
+    p.add_argument("--tick", type=float, default=0.05, metavar="S", help="dynamics step in sim seconds (0.05)")
+    p.add_argument("--duration", type=float, metavar="S", help="stop after S sim seconds")
+    p.add_argument("--signing-key", metavar="FILE", help="accept only MAVLink 2 packets signed with this key")
+    p.add_argument("-v", "--verbose", action="store_true", help="log more to stderr")
+
+
+def _gcs(s: str | None):
+    from groundstation.cli import CliError
+    if s is None:
+        return None
+    host, _, port = s.rpartition(":")
+    if host not in ("127.0.0.1", "localhost") or not port.isdigit() or not 0 < int(port) < 65536:
+        raise CliError(f"--gcs {s!r}: expected 127.0.0.1:PORT (loopback only)", 2)
+    return ("127.0.0.1", int(port))
+
+
+def scenario_config(scenario, base_port: int = 14560, **kw):
+    """A groundstation Scenario as the emulator's plain EmulatorConfig.
+
+    A UAV's scenario `start` z is its take-off altitude: it sits on the ground at (x, y, 0) as home.
+    Disturbance times count from that vehicle's mission start (armed in AUTO).
+    """
+    from emulator import Box, Disturbance, EmulatorConfig, VehicleSpec
+
+    vehicles = []
+    for u in scenario.uavs:
+        t = scenario.type_of(u)
+        vehicles.append(VehicleSpec(sysid=u.id, home=(u.start[0], u.start[1], 0.0), takeoff_alt=u.start[2],
+                                    cruise_speed=t.cruise_speed, max_accel=t.max_accel, detect=t.detect,
+                                    handle=t.handle, assess=t.assess, type_name=t.name))
+    dist = tuple(Disturbance(sysid=d.uav, at=d.at, kind=d.kind,
+                             duration=d.duration if d.duration is not None else math.inf,
+                             factor=d.factor if d.factor is not None else 1.0) for d in scenario.disturbances)
+    o = scenario.mission.origin
+    return EmulatorConfig(vehicles=tuple(vehicles), origin=(o.lat, o.lon, o.alt),
+                          obstacles=tuple(Box(b.min, b.max) for b in scenario.obstacles), disturbances=dist,
+                          base_ports=(base_port,), **kw)
+
+
+def build_config(args):
+    from emulator import ConfigError, EmulatorConfig, Impairment, grid
+    from emulator.config import MAX_SYSID
+    from groundstation.cli import CliError
+
+    for name in ("loss", "duplicate", "reorder"):
+        if not 0.0 <= getattr(args, name) <= 1.0:
+            raise CliError(f"--{name} must be between 0 and 1", 2)
+    if args.delay < 0 or args.tick <= 0 or args.speed < 0:
+        raise CliError("--delay, --speed must be >= 0 and --tick > 0", 2)
+    kw = dict(gcs=_gcs(args.gcs), seed=args.seed, tick=args.tick,
+              impairment=Impairment(args.loss, args.duplicate, args.reorder, args.delay / 1000.0))
+    if args.signing_key:
+        from groundstation.commands.mission import load_key
+        kw["signing_key"] = load_key(args.signing_key)
+    if args.scenario:
+        from groundstation import scenario
+        cfg = scenario_config(scenario.load(args.scenario), args.base_port, **kw)
+    else:
+        if not 1 <= args.vehicles <= 64 * MAX_SYSID:
+            raise CliError(f"--vehicles must be between 1 and {64 * MAX_SYSID}", 2)
+        nets = math.ceil(args.vehicles / MAX_SYSID)
+        cfg = EmulatorConfig(vehicles=grid(args.vehicles), base_ports=tuple(args.base_port + MAX_SYSID * k
+                                                                            for k in range(nets)), **kw)
+    top = max(cfg.base_ports) + MAX_SYSID - 1
+    if args.base_port != 0 and (args.base_port < 1024 or top > 65535):
+        raise CliError(f"--base-port {args.base_port}: ports would run outside 1024..65535", 2)
+    try:
+        return cfg.validate()
+    except ConfigError as e:
+        raise CliError(str(e), 2) from None
+
+
+def _lockstep_repl(emu) -> None:
+    for line in sys.stdin:
+        cmd, *rest = line.split() or [""]
+        try:
+            if cmd == "step":
+                t = emu.step(int(rest[0]) if rest else 1)
+                print(json.dumps({"t": round(t, 6)}), flush=True)
+            elif cmd == "advance":
+                t = emu.advance(float(rest[0]))
+                print(json.dumps({"t": round(t, 6)}), flush=True)
+            elif cmd == "state":
+                for s in emu.states():
+                    print(json.dumps(s), flush=True)
+            elif cmd in ("quit", "exit"):
+                return
+            elif cmd:
+                print(f"swarm emulate: unknown command {cmd!r} (step N | advance S | state | quit)", file=sys.stderr)
+        except (ValueError, IndexError):
+            print(f"swarm emulate: bad command {line.strip()!r}", file=sys.stderr)
 
 
 def run(args: argparse.Namespace) -> int:
-    from groundstation.cli import not_landed
+    from emulator import Emulator, LockstepClock, RealClock
+    from groundstation.cli import CliError
 
-    return not_landed("emulate", 4, "the emulator")
+    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO, stream=sys.stderr,
+                        format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    log = logging.getLogger("swarm.emulate")
+    cfg = build_config(args)
+    clock = LockstepClock() if args.lockstep else RealClock(math.inf if args.speed == 0 else args.speed)
+    emu = Emulator(cfg, clock=clock)
+    try:
+        emu.start()
+    except OSError as e:
+        raise CliError(str(e), 1) from None
+    nets = ", ".join(f"{p}..{p + sum(v.network == k for v in cfg.vehicles) - 1}" for k, p in enumerate(cfg.base_ports))
+    log.info("%d vehicles (ArduCopter) on 127.0.0.1 ports %s%s; speed %s%s", len(cfg.vehicles), nets,
+             f", pushing to {cfg.gcs[0]}:{cfg.gcs[1]}" if cfg.gcs else "", "lockstep" if args.lockstep else
+             f"x{args.speed:g}", "" if not cfg.impairment.active else f", impairment {cfg.impairment}")
+    if 0 in cfg.base_ports:
+        for v in cfg.vehicles:
+            log.info("vehicle %d (network %d) on %s:%d", v.sysid, v.network, *emu.address(v.sysid, v.network))
+    stop = threading.Event()
+    old = signal.signal(signal.SIGTERM, lambda *a: stop.set())
+    try:
+        if args.lockstep:
+            _lockstep_repl(emu)
+        else:
+            last = time.monotonic()
+            while not stop.wait(0.25):
+                if emu.error is not None:
+                    raise CliError(f"emulator loop failed: {emu.error}", 1)
+                if args.duration is not None and emu.sim_time >= args.duration:
+                    break
+                if args.verbose and time.monotonic() - last > 10:
+                    last = time.monotonic()
+                    log.debug("sim time %.1f s, %s", emu.sim_time, emu.emu.stats)
+    except KeyboardInterrupt:
+        log.info("interrupted: stopping")
+    finally:
+        signal.signal(signal.SIGTERM, old)
+        emu.stop()
+    log.info("stopped at sim time %.1f s (%d datagrams in, %d out)", emu.sim_time, emu.net.rx_datagrams,
+             emu.net.tx_datagrams)
+    return 0

@@ -97,16 +97,19 @@ class RawGcs:
         self.sock.sendto(msg.pack(self.mav), self.addr)
         self.mav.seq = (self.mav.seq + 1) & 255
 
-    def recv_all(self, settle=0.05):
+    def recv_all(self, settle=0.05, cap=1.0):
+        """Everything that arrives until `settle` s of silence (or `cap` s in all)."""
         out = []
         self.sock.settimeout(settle)
-        while True:
+        end = time.monotonic() + cap
+        while time.monotonic() < end:
             try:
                 data, _ = self.sock.recvfrom(65536)
             except socket.timeout:
                 return out
             self.bytes.append(data)
             out += self.rx.parse_buffer(data) or []
+        return out
 
     def wait(self, kind, timeout=5.0):
         end = time.monotonic() + timeout
