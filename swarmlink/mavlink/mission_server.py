@@ -240,9 +240,11 @@ class MissionServer:
         for k, p in enumerate((msg.param1, msg.param2, msg.param3, msg.param4)):
             if math.isinf(p):  # NaN means "default" in params 1-4 (e.g. yaw); infinity never does
                 return mavlink.MAV_MISSION_INVALID_PARAM1 + k
-        if not math.isfinite(msg.x) or (msg.frame in GLOBAL_FRAMES and abs(_deg(msg, msg.x)) > 90):
+        if not math.isfinite(msg.x) or (msg.frame in GLOBAL_FRAMES and abs(_deg(msg, msg.x)) > 90) \
+                or not _fits_int32(msg, msg.x):
             return mavlink.MAV_MISSION_INVALID_PARAM5_X
-        if not math.isfinite(msg.y) or (msg.frame in GLOBAL_FRAMES and abs(_deg(msg, msg.y)) > 180):
+        if not math.isfinite(msg.y) or (msg.frame in GLOBAL_FRAMES and abs(_deg(msg, msg.y)) > 180) \
+                or not _fits_int32(msg, msg.y):
             return mavlink.MAV_MISSION_INVALID_PARAM6_Y
         if not math.isfinite(msg.z):
             return mavlink.MAV_MISSION_INVALID_PARAM7
@@ -373,6 +375,14 @@ class MissionServer:
                 and msg.seq < len(self._stored.get(mavlink.MAV_MISSION_TYPE_MISSION, ()))):
             self._change_current(msg.seq, self._src(msg))
         return [self.mission_current_msg()]
+
+
+def _fits_int32(msg, v: float) -> bool:
+    """A float MISSION_ITEM's x/y must survive the MISSION_ITEM_INT scaling (a download re-sends it as INT)."""
+    if msg.get_type() == "MISSION_ITEM_INT":
+        return True
+    from .items import _scale
+    return abs(round(v * _scale(msg.frame))) < 2**31
 
 
 def _deg(msg, v: float) -> float:

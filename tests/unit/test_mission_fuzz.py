@@ -12,7 +12,7 @@ from swarmlink.mavlink.mission_server import MissionReplaced, MissionServer
 SRC = st.sampled_from([(255, 190), (254, 190)])
 SEQ = st.integers(0, 12)
 TYPE = st.sampled_from([0, 1, 2, 7])
-FLOAT = st.one_of(st.floats(allow_nan=True, allow_infinity=True, width=32), st.just(47.5))
+FLOAT = st.one_of(st.floats(allow_nan=True, allow_infinity=True, width=32), st.just(47.5), st.just(3e12))
 FRAME = st.sampled_from([0, 2, 3, 6, 12, 99])
 
 MSG = st.one_of(
@@ -50,7 +50,8 @@ def test_server_survives_anything(steps):
             items = srv.items(t)
             assert [i.seq for i in items] == list(range(len(items))) and len(items) <= 6
             for i in items:
-                assert math.isfinite(i.z) and abs(i.x) <= 2**31
+                assert math.isfinite(i.z) and abs(i.x) < 2**31 and abs(i.y) < 2**31
+                i.to_int_msg(255, 190).pack(pack)   # whatever is stored can be downloaded
 
 
 @settings(max_examples=150, deadline=None)

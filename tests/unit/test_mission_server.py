@@ -260,3 +260,13 @@ def test_current_flag_sets_current_after_upload():
     items = [item(0), MissionItem(seq=1, frame=M.MAV_FRAME_GLOBAL_INT, command=16, current=1, x=1, y=1), item(2)]
     upload(srv, items)
     assert srv.current == 1
+
+
+def test_float_item_that_cannot_be_stored_as_int_is_rejected():
+    srv = MissionServer(1)
+    srv.handle(count(1), 0)
+    huge = M.MAVLink_mission_item_message(1, 1, 0, M.MAV_FRAME_MISSION, 178, 0, 1, 0, 0, 0, 0, 3e12, 0, 0, MIS)
+    assert srv.handle(w(huge), 0)[0].type == M.MAV_MISSION_INVALID_PARAM5_X
+    srv.handle(count(1), 0)
+    local = M.MAVLink_mission_item_message(1, 1, 0, M.MAV_FRAME_LOCAL_NED, 16, 0, 1, 0, 0, 0, 0, 1.0, 3e6, 0, MIS)
+    assert srv.handle(w(local), 0)[0].type == M.MAV_MISSION_INVALID_PARAM6_Y
