@@ -14,6 +14,7 @@ import numpy as np
 
 from swarmlink.mavlink.items import mavlink as M
 from swarmlink.mavlink.mission_server import State
+from swarmlink.signing import protect
 
 from .commands import Handlers
 from .config import EmulatorConfig
@@ -42,6 +43,7 @@ class Emulation:
         self.vehicles: list[Vehicle] = []
         self.handlers: list[Handlers] = []
         self.parsers = []
+        self.guards = []
         self.index = {}
         for i, s in enumerate(specs):
             v = Vehicle(i, s, personality(s.family), self.fleet, Packer(s.sysid, 1, cfg.signing_key), self)
@@ -49,8 +51,8 @@ class Emulation:
             self.index[(s.network, s.sysid)] = i
             p = M.MAVLink(None, srcSystem=s.sysid, srcComponent=1)
             p.robust_parsing = True
-            if cfg.signing_key is not None:
-                p.signing.secret_key = cfg.signing_key
+            # signing: accept only frames signed with the key, count and warn about the rest
+            self.guards.append(None if cfg.signing_key is None else protect(p, cfg.signing_key, sign_outgoing=False))
             self.parsers.append(p)
         self.telemetry = Telemetry(self.fleet, self.vehicles, cfg.origin, homes)
         self.handlers = [Handlers(v, self) for v in self.vehicles]
@@ -140,6 +142,11 @@ class Emulation:
                 continue
             self.stats["rx"] += 1
             h.handle(m, wall)
+        g = self.guards[i]
+        if g is not None and g.rejected:
+            warning = g.warning(wall)
+            if warning:
+                self.vehicles[i].say(warning, M.MAV_SEVERITY_WARNING)
         if self.vehicles[i].mission.state is State.RECEIVING:
             self._transfers.add(i)
         self.flush_vehicle(i)
@@ -239,7 +246,8 @@ class Emulation:
                 "mission_seq": v.mission.current, "mission_count": len(v.mission.items()),
                 "mission_state": v.mission_state, "battery": float(f.battery_fraction()[i]),
                 "blocked": bool(f.blocked[i]), "failed": v.failed, "distance": float(f.distance[i]),
-                "events": list(v.events)}
+                "events": list(v.events),
+                "signing": self.guards[i].counts() if self.guards[i] is not None else None}
 
 
 def _interval(hz: float) -> float:
