@@ -1,0 +1,96 @@
+"""`python -m vehicle_agent` as its own process beside an emulated autopilot, talking Zenoh to a hub:
+it follows the mission the ground station uploads, publishes its state and reports the target done."""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+from emulator import Emulator, RealClock
+from groundstation import scenario as sc
+from groundstation.missionplan import build_missions
+from groundstation.planner import build
+from groundstation.planner.evaluator import evaluate
+from swarmlink import bus_keys
+from swarmlink.bus import Bus
+from swarmlink.bus_config import open_hub
+from swarmlink.bus_messages import UavState
+from swarmlink.collab_messages import TargetDone
+from swarmlink.mavlink.gcs import Gcs
+from swarmlink.mavlink.items import mavlink as M
+
+from test_agent_collab import emulator_config
+
+SCENARIO = """
+[mission]
+name = "cli-it"
+origin = { lat = 47.397742, lon = 8.545594, alt = 488.0 }
+
+[[uav_type]]
+name = "quad"
+cruise_speed = 10.0
+max_accel = 2.5
+detect = 2.0
+handle = 2.0
+assess = 2.0
+
+[[uav]]
+id = 1
+type = "quad"
+start = [0.0, 0.0, 20.0]
+
+[[target]]
+id = 5
+position = [50.0, 0.0, 20.0]
+deadline = 100.0
+"""
+
+
+def test_standalone_agent_process(tmp_path):
+    path = tmp_path / "one.toml"
+    path.write_text(SCENARIO)
+    s = sc.load(path)
+    plan = evaluate(build(s), [[0]], solver="fixed")
+    emu = Emulator(emulator_config(s), clock=RealClock(speed=8.0)).start()
+    hub_session, hub_cfg = open_hub()
+    hub = Bus(hub_session, name="hub")
+    got: dict = {"state": None, "done": None}
+    ev = threading.Event()
+
+    def on(key, m):
+        if isinstance(m, UavState):
+            got["state"] = m
+        elif isinstance(m, TargetDone):
+            got["done"] = m
+            ev.set()
+
+    hub.subscribe(bus_keys.mission_all("cli-it"), on)
+    host, port = emu.address(1)
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
+    proc = subprocess.Popen([sys.executable, "-m", "vehicle_agent", "--uav", "1", "--mavlink", f"udpout:{host}:{port}",
+                             "--zenoh-connect", hub_cfg.endpoint, "--scenario", str(path)],
+                            stderr=subprocess.PIPE, text=True, env=env)
+    g = Gcs(f"udpout:{host}:{port}", target=(1, 1))
+    try:
+        g.connect(timeout=10)
+        time.sleep(1.0)                                   # let the agent see the vehicle on the ground
+        assert g.upload(build_missions(s, plan)[1]).ok
+        assert g.command_long(M.MAV_CMD_DO_SET_MODE, (M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 3)).ok
+        assert g.command_long(M.MAV_CMD_COMPONENT_ARM_DISARM, (1,)).ok
+        assert ev.wait(60), f"no target_done; agent said: {proc.stderr.read() if proc.poll() is not None else ''}"
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            rc = proc.wait(15)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            rc = proc.wait()
+        g.close()
+        hub.close()
+        emu.stop()
+    assert rc == 0, proc.stderr.read()
+    assert got["done"].uav == 1 and got["done"].target == 5 and not got["done"].late
+    assert got["state"] is not None and got["state"].uav == 1
