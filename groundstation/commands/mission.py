@@ -4,7 +4,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from pathlib import Path
 
 HELP = "upload, download or clear a vehicle's MAVLink mission"
 DESCRIPTION = """Upload, download or clear a vehicle's mission over MAVLink.
@@ -34,6 +33,8 @@ def _common(p: argparse.ArgumentParser) -> None:
                    help="protocol timeout per answer (default 1.5 s; 0.25 s between items)")
     p.add_argument("--retries", type=int, default=5, help="re-sends before giving up (default 5)")
     p.add_argument("--signing-key", metavar="FILE", help="MAVLink 2 signing key (32 bytes, raw or hex)")
+    p.add_argument("--signing-passphrase", metavar="TEXT", help="sign with SHA-256(TEXT), as MAVProxy's "
+                   "`signing setup TEXT`")
     p.add_argument("--raw", action="store_true", help="no seq-0 home translation: the file's items go over "
                    "MAVLink as they are (default: item 0 = home is dropped for non-ArduPilot vehicles on upload and "
                    "a placeholder home put back on download)")
@@ -63,20 +64,23 @@ def register(p: argparse.ArgumentParser) -> None:
 
 
 def load_key(path: str) -> bytes:
+    """A signing key file (swarmlink.signing.read_key), or exit 2 with the reason."""
     from groundstation.cli import CliError
+    from swarmlink.signing import SigningKeyError, read_key
     try:
-        data = Path(path).read_bytes()
-    except OSError as e:
-        raise CliError(f"cannot read signing key {path}: {e}", 2) from None
-    text = data.strip()
-    if len(text) == 64:
-        try:
-            return bytes.fromhex(text.decode())
-        except ValueError:
-            pass
-    if len(data) == 32:
-        return data
-    raise CliError(f"{path}: a signing key is 32 bytes (raw) or 64 hex digits", 2)
+        return read_key(path)
+    except SigningKeyError as e:
+        raise CliError(str(e), 2) from None
+
+
+def signing_key(args) -> bytes | None:
+    """The key of --signing-key FILE or --signing-passphrase TEXT (either may be absent from `args`)."""
+    from groundstation.cli import CliError
+    from swarmlink.signing import SigningKeyError, key_from
+    try:
+        return key_from(getattr(args, "signing_key", None), getattr(args, "signing_passphrase", None))
+    except SigningKeyError as e:
+        raise CliError(str(e), 2) from None
 
 
 def _target(s: str | None):
@@ -116,7 +120,7 @@ def run(args: argparse.Namespace) -> int:
     from swarmlink.mavlink.gcs import Gcs, LinkError
     from swarmlink.mavlink.transport import TransportError
 
-    key = load_key(args.signing_key) if args.signing_key else None
+    key = signing_key(args)
     target = _target(args.target)
     types = list(TYPES) if args.type == "all" else [args.type]
     if args.action == "upload":
