@@ -41,7 +41,10 @@ def _scale(frame: int) -> float:
 
 
 def _xy_to_int(frame: int, v: float) -> int:
-    return int(round(v * _scale(frame))) if math.isfinite(v) else 0
+    n = int(round(v * _scale(frame))) if math.isfinite(v) else 0
+    if not -2**31 <= n < 2**31:
+        raise ValueError(f"coordinate {v!r} is out of range for frame {frame}")
+    return n
 
 
 def _seq(items, t):
@@ -66,13 +69,15 @@ def parse_wpl(text: str, where: str = "<text>") -> MissionFile:
             seq, cur, frame, cmd = (int(v) for v in f[0:4])
             p1, p2, p3, p4, x, y, z = (float(v) for v in f[4:11])
             auto = int(float(f[11]))
+            if not (0 <= frame < 256 and 0 <= cmd < 65536 and 0 <= cur < 256 and 0 <= auto < 256):
+                raise ValueError("frame, command, current or autocontinue out of range")
+            ix, iy = _xy_to_int(frame, x), _xy_to_int(frame, y)
         except ValueError as e:
             raise MissionFileError(f"{where}:{n}: {e}") from None
         if seq != len(items):
             raise MissionFileError(f"{where}:{n}: sequence number {seq}, expected {len(items)}")
         items.append(MissionItem(seq=seq, frame=frame, command=cmd, current=cur, autocontinue=auto, param1=p1,
-                                 param2=p2, param3=p3, param4=p4, x=_xy_to_int(frame, x), y=_xy_to_int(frame, y),
-                                 z=z, mission_type=MIS))
+                                 param2=p2, param3=p3, param4=p4, x=ix, y=iy, z=z, mission_type=MIS))
     return MissionFile(mission=tuple(items))
 
 
@@ -142,6 +147,11 @@ def parse_plan(text: str, where: str = "<plan>") -> MissionFile:
         rally = [MissionItem(seq=0, frame=M.MAV_FRAME_GLOBAL_RELATIVE_ALT, command=M.MAV_CMD_NAV_RALLY_POINT,
                              x=_xy_to_int(3, p[0]), y=_xy_to_int(3, p[1]), z=float(p[2]), mission_type=RALLY)
                  for p in (doc.get("rallyPoints") or {}).get("points") or []]
+        for part, its in (("mission", items), ("fence", fence), ("rally", rally)):
+            for k, i in enumerate(its):
+                if not (0 <= i.frame < 256 and 0 <= i.command < 65536):
+                    raise MissionFileError(f"{where}: {part} item {k}: frame {i.frame} / command {i.command} "
+                                           "out of range")
     except MissionFileError:
         raise
     except (KeyError, TypeError, ValueError, IndexError) as e:

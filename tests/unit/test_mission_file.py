@@ -43,6 +43,8 @@ def test_wpl_round_trip_exact(tmp_path):
     ("QGC WPL 110\n0 1 0 16 0 0 0\n", ":2: expected 12 fields"),
     ("QGC WPL 110\n1\t0\t3\t16\t0\t0\t0\t0\t1\t2\t3\t1\n", "sequence number 1, expected 0"),
     ("QGC WPL 110\n0\t0\t3\t16\t0\t0\t0\t0\tabc\t2\t3\t1\n", ":2:"),
+    ("QGC WPL 110\n0\t0\t3\t16\t0\t0\t0\t0\t1e10\t2\t3\t1\n", ":2: coordinate 10000000000.0 is out of range"),
+    ("QGC WPL 110\n0\t0\t3\t70000\t0\t0\t0\t0\t1\t2\t3\t1\n", ":2: frame, command"),
 ])
 def test_wpl_errors(text, msg):
     with pytest.raises(mf.MissionFileError, match=msg):
@@ -98,6 +100,10 @@ def test_plan_errors(tmp_path):
         mf.parse_plan(json.dumps(bad))
     bad = dict(PLAN, mission={"items": [{"type": "SimpleItem", "command": 16}]})
     with pytest.raises(mf.MissionFileError, match="malformed plan"):
+        mf.parse_plan(json.dumps(bad))
+    bad = dict(PLAN, mission={"items": [{"type": "SimpleItem", "command": 99999, "frame": 3,
+                                         "params": [0, 0, 0, 0, 1, 2, 3]}]})
+    with pytest.raises(mf.MissionFileError, match="command 99999 out of range"):
         mf.parse_plan(json.dumps(bad))
     with pytest.raises(mf.MissionFileError, match="cannot read"):
         mf.read(tmp_path / "missing.plan")
