@@ -66,6 +66,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-collab", action="store_true", help="never ask peers for help")
     ap.add_argument("--policy", choices=("continue", "skip"), default="continue",
                     help="when nobody can help: finish late (default) or skip the target and report it")
+    ap.add_argument("--signing-key", metavar="FILE", help="sign MAVLink 2 to the autopilot with this key")
+    ap.add_argument("--signing-passphrase", metavar="TEXT", help="the same with key SHA-256(TEXT) (MAVProxy's form)")
     ap.add_argument("-v", "--verbose", action="store_true")
     a = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO if a.verbose else logging.WARNING, stream=sys.stderr,
@@ -73,7 +75,7 @@ def main(argv: list[str] | None = None) -> int:
     from swarmlink.bus import Bus
     from swarmlink.bus_config import BusConfig, BusConfigError
     from swarmlink.mavlink.transport import TransportError
-    from vehicle_agent.agent import VehicleAgent
+    from vehicle_agent.agent import COMPID, VehicleAgent
 
     try:
         prof = profile_from_toml(a.scenario, a.uav)
@@ -84,9 +86,13 @@ def main(argv: list[str] | None = None) -> int:
     except (ProfileError, BusConfigError) as e:
         print(f"vehicle_agent: error: {e}", file=sys.stderr)
         return 2
+    from swarmlink.mavlink.transport import Connection
+    from swarmlink.signing import SigningKeyError, key_from
     try:
-        agent = VehicleAgent(prof, a.mavlink, bus, collab=not a.no_collab, config=Config(policy=a.policy))
-    except TransportError as e:
+        key = key_from(a.signing_key, a.signing_passphrase)
+        conn = Connection(a.mavlink, sysid=a.uav, compid=COMPID, signing_key=key) if key else a.mavlink
+        agent = VehicleAgent(prof, conn, bus, collab=not a.no_collab, config=Config(policy=a.policy))
+    except (TransportError, SigningKeyError) as e:
         bus.close()
         print(f"vehicle_agent: error: {e}", file=sys.stderr)
         return 2
