@@ -326,3 +326,15 @@ def test_risk_margin_applies_to_planned_targets_only():
     assert one(fsm.handle(Forecast(((7, 90.0, 0),)), 0.0), HelpRequest).target == 7   # planned: 90 > 100 - 15
     h = helper(quote=Quote(finish=95.0, detour=1.0), **cfg)
     assert one(h.handle(request(), 0.0), HelpOffer)              # 95 <= deadline 100: worth offering
+
+
+def test_watch_moves_on_when_the_helper_hands_it_on_again():
+    fsm = requester()
+    req, aw = to_awarding(fsm)
+    fsm.handle(HelpAck(req.req_id, 2, 1, 7, 1, True), 11.1)
+    assert fsm.handle(Claims(3, ((7, 2),)), 12.0) == []          # uav 3 got it from uav 2
+    assert fsm.poll(100.0) == []                                 # uav 2's silence is no longer our business
+
+
+def test_finishing_work_it_does_not_own_is_a_no_op():
+    assert requester().handle(WorkFinished(99), 1.0) == []
