@@ -45,6 +45,8 @@ def register(p: argparse.ArgumentParser) -> None:
     p.add_argument("--tick", type=float, default=0.05, metavar="S", help="dynamics step in sim seconds (0.05)")
     p.add_argument("--duration", type=float, metavar="S", help="stop after S sim seconds")
     p.add_argument("--signing-key", metavar="FILE", help="accept only MAVLink 2 packets signed with this key")
+    p.add_argument("--signing-passphrase", metavar="TEXT", help="the same with key SHA-256(TEXT), as MAVProxy's "
+                   "`signing setup TEXT`")
     p.add_argument("-v", "--verbose", action="store_true", help="log more to stderr")
 
 
@@ -93,9 +95,9 @@ def build_config(args):
         raise CliError("--delay, --speed must be >= 0 and --tick > 0", 2)
     kw = dict(gcs=_gcs(args.gcs), seed=args.seed, tick=args.tick,
               impairment=Impairment(args.loss, args.duplicate, args.reorder, args.delay / 1000.0))
-    if args.signing_key:
-        from groundstation.commands.mission import load_key
-        kw["signing_key"] = load_key(args.signing_key)
+    from groundstation.commands.mission import signing_key
+    if (key := signing_key(args)) is not None:
+        kw["signing_key"] = key
     if args.scenario:
         from groundstation import scenario
         cfg = scenario_config(scenario.load(args.scenario), args.base_port, **kw)
