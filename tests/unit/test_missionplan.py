@@ -74,3 +74,30 @@ def test_every_uav_gets_a_mission():
     assert sorted(missions) == [u.id for u in s.uavs]
     empty = decode_mission(s, missions[2])
     assert empty.visits == () and empty.start == pytest.approx(s.uav(2).start, abs=0.02)
+
+
+@pytest.mark.parametrize("end", ["loiter", "return"])
+def test_real_plan_with_obstacle_paths_round_trips(end):
+    from dataclasses import replace
+
+    from groundstation.planner import plan as make_plan
+
+    s = sc.load(DEMO)
+    s = replace(s, mission=replace(s.mission, end=end))
+    p = make_plan(s, solver="list")
+    missions = build_missions(s, p, version=2)
+    assert any(len(v.path) > 1 for r in p.routes for v in r.schedule)      # some legs go around the tower
+    for r in p.routes:
+        back = decode_mission(s, missions[r.uav])
+        assert [v.target for v in back.visits] == list(r.targets)
+        for v, pv in zip(back.visits, r.schedule):
+            assert len(v.path) == len(pv.path)
+            for a, b in zip(v.path, pv.path):
+                assert a == pytest.approx(b, abs=0.02)
+            assert v.meta.slack == pytest.approx(pv.slack, abs=2e-3)
+            assert v.meta.latest_start == pytest.approx(pv.latest_start, abs=2e-3)
+            assert v.end == pytest.approx(pv.end, abs=2e-3)
+            assert v.meta.deadline == pv.deadline and v.meta.version == 2
+        assert back.end == end
+        if end == "return" and r.home_path:
+            assert len(back.return_path) == len(r.home_path) - 1
