@@ -28,13 +28,15 @@ def register(p: argparse.ArgumentParser) -> None:
     add_options(p, speed=1.0)
 
 
-def add_options(p: argparse.ArgumentParser, speed: float) -> None:
+def add_options(p: argparse.ArgumentParser, speed: float, seed: int = 0) -> None:
     p.add_argument("--json", action="store_true", help="print the run's JSON object at the end (last on stdout)")
     p.add_argument("--speed", type=float, default=speed, metavar="X",
                    help=f"emulator time acceleration (default {speed:g})")
     p.add_argument("--record", metavar="FILE.mcap", help="recording file (default logs/<mission>-<time>.mcap)")
     p.add_argument("--no-collab", action="store_true", help="agents never ask for help (for comparison)")
-    p.add_argument("--seed", type=int, default=0, help="planner seed (default 0)")
+    p.add_argument("--seed", type=int, default=seed, help=f"planner seed (default {seed})")
+    p.add_argument("--objective", choices=("time", "distance", "flexibility", "weighted"), default="weighted",
+                   help="planner objective (default weighted: the paper's tardiness + distance - flexibility)")
     p.add_argument("--plan-iterations", type=int, default=100000, metavar="N",
                    help="annealing iterations (default 100000: the same plan on every machine)")
     p.add_argument("--connect", nargs="+", metavar="SYSID=ADDRESS",
@@ -118,6 +120,7 @@ def execute(args: argparse.Namespace, scenario_path: str, human_intro: str | Non
         result = fly(s, speed=args.speed, collab=not args.no_collab, record=args.record, seed=args.seed,
                      connect=connect, zenoh_connect=args.zenoh_connect, zenoh_listen=args.zenoh_listen,
                      horizon=args.horizon, signing_key=key, plan_iterations=args.plan_iterations,
+                     objective=args.objective,
                      on_status=lambda f: view.update(status_snapshot(f)), on_phase=view.message, info=info)
     except (FleetError, BusConfigError, TransportError, OSError) as e:
         raise CliError(str(e), 1) from None

@@ -1,0 +1,60 @@
+"""groundstation.liveview and fleet_messages: the status table, its redraw rules, the live-run file."""
+from __future__ import annotations
+
+import io
+import os
+
+from groundstation import fleet_messages as fm
+from groundstation.liveview import LiveView, bar, render
+from swarmlink import bus_messages
+
+ROW = {"uav": 2, "mode": "AUTO", "position": (10.0, 20.5, 30.0), "target": 7, "deadline": 120.0, "slack": -3.25,
+       "agent": "requesting", "link": "up", "done": 1, "remaining": 3}
+ST = {"mission": "demo", "time": 42.0, "state": "flying", "targets": 20, "targets_completed": 5, "late_targets": 0,
+      "rows": (ROW,), "collaboration_requests": 2, "collaborations_granted": 1, "mcap": "logs/x.mcap"}
+
+
+def test_render_has_one_row_per_uav_and_a_progress_bar():
+    text = render(ST)
+    lines = text.splitlines()
+    assert "t=   42.0 s" in lines[0] and "collab 1/2" in lines[0]
+    assert lines[2].split()[:4] == ["2", "AUTO", "10.0", "20.5"]
+    assert "-3.2" in lines[2] and "requesting" in lines[2]
+    assert lines[-1] == bar(5, 20) and "5/20 targets" in lines[-1]
+
+
+def test_tty_redraws_in_place_and_pipes_get_throttled_lines():
+    out = io.StringIO()
+    v = LiveView(out, tty=True)
+    v.update(ST)
+    v.update(ST)
+    assert out.getvalue().count("\x1b[") > 2 and "\x1b[4F" in out.getvalue()
+    t = [0.0]
+    out = io.StringIO()
+    v = LiveView(out, tty=False, line_period=5.0, wall=lambda: t[0])
+    v.update(ST)
+    t[0] = 1.0
+    v.update(ST)                                    # throttled
+    v.update(dict(ST, state="finished"))            # a state change always prints
+    assert out.getvalue().count("\n") == 2 and "\x1b" not in out.getvalue()
+
+
+def test_fleet_status_round_trips_on_the_bus():
+    m = fm.FleetStatus(**ST)
+    back = bus_messages.decode(bus_messages.encode(m))
+    assert back.rows[0]["slack"] == -3.25 and back.targets == 20
+    assert fm.status_key("demo") == "swarm/demo/gcs/status/fleet"
+    assert fm.reply_key("demo", "ab/c") == "swarm/demo/gcs/reply/ab_c"
+
+
+def test_live_file_names_the_endpoint_and_dies_with_its_process(tmp_path):
+    p = tmp_path / "logs" / ".live.json"
+    fm.write_live("demo", "tcp/127.0.0.1:7447", "logs/x.mcap", p)
+    assert fm.read_live(p)["endpoint"] == "tcp/127.0.0.1:7447"
+    p.write_text('{"mission": "demo", "endpoint": "tcp/127.0.0.1:1", "pid": %d}' % (2 ** 22 + 12345))
+    assert fm.read_live(p) is None                  # no such process
+    p.write_text("not json")
+    assert fm.read_live(p) is None
+    fm.write_live("demo", "tcp/127.0.0.1:7447", "x", p)
+    fm.clear_live(p)
+    assert not os.path.exists(p)
