@@ -174,3 +174,47 @@ def test_seeded_lockstep_run_over_udp_is_repeatable():
     assert a == b
     assert all(s[2] == M.MISSION_STATE_COMPLETE for s in a), a
     assert any("Disturbance: holding 4 s" in e for e in a[1][4])
+
+
+def test_gcs_push_reaches_a_listening_ground_station_without_it_talking_first():
+    listener = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    listener.bind(("127.0.0.1", 0))
+    listener.settimeout(0.5)
+    cfg = EmulatorConfig(vehicles=grid(3), origin=ORIGIN, base_ports=(0,), gcs=listener.getsockname())
+    emu = Emulator(cfg, clock=RealClock(speed=10.0)).start()
+    rx, seen = M.MAVLink(None), set()
+    try:
+        end = time.monotonic() + 10
+        while seen != {1, 2, 3} and time.monotonic() < end:
+            try:
+                data = listener.recv(65536)
+            except socket.timeout:
+                continue
+            seen |= {m.get_srcSystem() for m in rx.parse_buffer(data) or [] if m.get_type() == "HEARTBEAT"}
+    finally:
+        emu.stop()
+        listener.close()
+    assert seen == {1, 2, 3}
+
+
+def test_signed_vehicle_accepts_only_packets_signed_with_its_key():
+    key = bytes(range(32))
+    cfg = EmulatorConfig(vehicles=grid(1), origin=ORIGIN, base_ports=(0,), signing_key=key)
+    emu = Emulator(cfg, clock=RealClock(speed=5.0)).start()
+    plain, signed = RawGcs(emu.address(1)), RawGcs(emu.address(1))
+    signed.mav.signing.secret_key = key
+    signed.mav.signing.sign_outgoing = True
+    signed.mav.signing.timestamp = int((time.time() - 1420070400) * 100_000)   # as mavutil.setup_signing
+    signed.rx.signing.secret_key = key
+    try:
+        req = M.MAVLink_param_request_read_message(1, 1, b"SYSID_THISMAV", -1)
+        plain.send(req)
+        assert not [m for m in plain.recv_all(0.3) if m.get_type() == "PARAM_VALUE"]
+        signed.send(req)
+        hits, _ = signed.wait("PARAM_VALUE")
+        assert hits[0].param_value == 1.0
+        assert emu.call(lambda e: e.stats["bad"]) >= 1              # the unsigned request was refused
+    finally:
+        plain.close()
+        signed.close()
+        emu.stop()
