@@ -25,7 +25,8 @@ def register(p: argparse.ArgumentParser) -> None:
     p.add_argument("--speed", type=float, default=1.0, help="with --republish: time factor (0 = as fast as possible)")
     p.add_argument("--zenoh-connect", metavar="tcp/HOST:PORT", default=None,
                    help="with --republish: the Zenoh router or hub to publish to (default tcp/127.0.0.1:7447, `swarm router`)")
-    p.add_argument("--check", action="store_true", help="re-run the collaboration FSMs on the recorded inputs")
+    p.add_argument("--check", action="store_true",
+                   help="re-run the collaboration FSMs on the recorded inputs; exit 4 if a decision differs")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -66,9 +67,12 @@ def run(args: argparse.Namespace) -> int:
             n, _ = republish(args.file, bus, speed=args.speed)
         print(f"republished {n} samples to {args.zenoh_connect or DEFAULT_ROUTER}", file=sys.stderr)
     if args.check:
-        print("swarm replay: --check is not available yet: it needs the collaboration FSM of issue #7 "
-              "(vehicle_agent) to be re-run on the recorded inputs", file=sys.stderr)
-        status = max(status, 3)
+        from groundstation.replay_check import check
+
+        res = check(args.file)
+        print(res.report())
+        if res.differences:
+            status = max(status, 4)
     if args.json:
         print(json.dumps(replay.run_json(rp, args.file)))
     elif not (args.tlog or args.plot or args.republish or args.check):

@@ -101,7 +101,7 @@ def test_not_a_recording_is_a_clear_error(tmp_path, capsys):
     assert "cannot read" in capsys.readouterr().err
 
 
-def test_check_says_it_is_not_available(run, capsys):
+def test_check_on_a_recording_without_agents(run, capsys):
     path, _ = run
-    assert main(["replay", path, "--check"]) == 3
-    assert "not available yet" in capsys.readouterr().err
+    assert main(["replay", path, "--check"]) == 0
+    assert "check:" in capsys.readouterr().out

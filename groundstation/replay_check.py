@@ -1,0 +1,203 @@
+"""`swarm replay --check`: re-run each agent's collaboration FSM on the recorded inputs and report
+every decision (FSM transition) that differs from the recorded one.
+
+What is recorded and what is reconstructed:
+- recorded: every bus message the agent could hear (requests, awards, done, its inbox, claims),
+  and every transition it made (fsm_transition on uav/<id>/event);
+- reconstructed, because agents keep them local: the forecast that put it at risk (from its
+  at_risk transition and the request it sent), its estimator's answer to each request (the offer
+  it sent, or none), the end of a mission upload (its inserted / insert_failed transition), a
+  finished target (its own target_done); its initial targets and epochs come from its first claims.
+So the check verifies the protocol decisions - which offer wins, award / ack / take-back / retry /
+policy, exactly-once bookkeeping - given the agent's own judgements, not the judgements themselves.
+An agent that restarted (a new boot in its request ids) is checked up to its restart.
+"""
+from __future__ import annotations
+
+import difflib
+import re
+from dataclasses import dataclass, field
+from typing import Any
+
+from swarmlink import bus_messages
+from swarmlink.record_reader import Recording, iter_messages
+
+
+@dataclass(frozen=True)
+class Decision:
+    uav: int
+    time: float
+    source: str
+    dest: str
+    event: str
+    target: int
+    req_id: str
+    chosen: str = ""        # for an award: the helper it went to (parsed from the transition's note)
+
+    def key(self) -> tuple:
+        return (self.source, self.dest, self.event, self.target, self.req_id, self.chosen)
+
+    def __str__(self) -> str:
+        s = f"t={self.time:.2f}s {self.source} -> {self.dest} ({self.event}) target {self.target} {self.req_id}"
+        return s + (f" {self.chosen}" if self.chosen else "")
+
+
+def _decision(m: Any) -> Decision:
+    chosen = ""
+    if m.event == "award":
+        hit = re.search(r"helper (\d+)", m.note)
+        chosen = f"helper {hit.group(1)}" if hit else ""
+    return Decision(m.uav, m.time, m.source, m.dest, m.event, m.target, m.req_id, chosen)
+
+
+@dataclass
+class CheckResult:
+    agents: int = 0
+    recorded: int = 0
+    replayed: int = 0
+    differences: list[tuple[int, Decision | None, Decision | None]] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+    recording: Recording | None = None
+
+    def report(self) -> str:
+        out = [f"check: {self.agents} agents, {self.recorded} recorded decisions, {self.replayed} re-run, "
+               f"{len(self.differences)} differ"]
+        for uav, rec, rep in self.differences:
+            out.append(f"  UAV {uav}: recorded {rec or '-'}  |  re-run {rep or '-'}")
+        out += [f"  note: {n}" for n in self.notes]
+        return "\n".join(out)
+
+
+def _bus_samples(path: str) -> tuple[Recording, list[tuple[int, str, Any]]]:
+    import swarmlink.collab_messages  # noqa: F401  (registers the collaboration types)
+
+    rec = Recording(path)
+    out = []
+    for ch, m in iter_messages(path, rec):
+        if ch.topic.startswith("/") or ch.message_encoding != "json":
+            continue
+        try:
+            out.append((m.log_time, ch.topic, bus_messages.decode(m.data)))
+        except bus_messages.DecodeError:
+            pass
+    out.sort(key=lambda x: x[0])
+    return rec, out
+
+
+def _clock(samples: list[tuple[int, str, Any]]) -> Any:
+    """log_time (ns) -> mission seconds, a least-squares line through the transitions' (log, time)."""
+    from swarmlink.collab_messages import Transition
+
+    pts = [(lt / 1e9, m.time) for lt, _, m in samples if isinstance(m, Transition)]
+    if len(pts) < 2:
+        off = pts[0][1] - pts[0][0] if pts else 0.0
+        return lambda lt: lt / 1e9 + off
+    n = len(pts)
+    mx, my = sum(p[0] for p in pts) / n, sum(p[1] for p in pts) / n
+    vx = sum((p[0] - mx) ** 2 for p in pts)
+    b = sum((p[0] - mx) * (p[1] - my) for p in pts) / vx if vx > 0 else 1.0
+    return lambda lt: my + b * (lt / 1e9 - mx)
+
+
+def check(path: str) -> CheckResult:
+    from groundstation.replay import scenario_of
+    from swarmlink import bus_keys
+    from swarmlink.collab_messages import (Claims, HelpAck, HelpAward, HelpOffer, HelpRequest, TargetDone,
+                                           TargetSkipped, Transition)
+    from swarmlink.slackmeta import ALL_ACTIVITIES
+    from vehicle_agent.collab_fsm import (CollabFSM, CollabProtocolError, Config, Forecast, Owned, Quote,
+                                          WorkFinished, WorkInserted)
+
+    rec, samples = _bus_samples(path)
+    res = CheckResult(recording=rec)
+    sc = scenario_of(rec)
+    if sc is None:
+        res.notes.append("no scenario in the recording: nothing to check")
+        return res
+    targets = {t.id: t for t in sc.targets}
+    clock = _clock(samples)
+    requests = {m.req_id: m for _, _, m in samples if isinstance(m, HelpRequest)}
+    uavs = sorted({m.uav for _, _, m in samples if isinstance(m, (Transition, Claims))})
+    run_info = rec.run_info()
+    collaborate = run_info.get("collab", "true") != "false"
+    mission = sc.mission.name
+    for u in uavs:
+        mine = [(lt, k, m) for lt, k, m in samples if getattr(m, "uav", None) == u or
+                getattr(m, "requester", None) == u or getattr(m, "helper", None) == u]
+        first_claims = next((m for _, _, m in mine if isinstance(m, Claims) and m.uav == u), None)
+        recorded = [_decision(m) for _, _, m in mine if isinstance(m, Transition) and m.uav == u]
+        if first_claims is None:
+            res.notes.append(f"UAV {u}: no claims recorded, not checked")
+            continue
+        boots = []
+        for r in requests.values():
+            if r.requester == u:
+                b = r.req_id.split(".")[1] if r.req_id.count(".") >= 2 else "0"
+                if b not in boots:
+                    boots.append(b)
+        boot = boots[0] if boots else "0"
+        cut = None
+        if len(boots) > 1:
+            cut = min(lt for lt, _, m in samples if isinstance(m, HelpRequest) and m.requester == u
+                      and m.req_id.split(".")[1] == boots[1])
+            res.notes.append(f"UAV {u}: restarted (boots {', '.join(boots)}); checked up to the restart")
+        owned = [Owned(t, e, targets[t].position, targets[t].deadline, ALL_ACTIVITIES)
+                 for t, e in first_claims.owned if t in targets]
+        quotes = {m.req_id: Quote(m.finish, m.detour) for _, _, m in mine if isinstance(m, HelpOffer) and m.helper == u}
+        fsm = CollabFSM(u, owned, lambda req, now: quotes.get(req.req_id), Config(collaborate=collaborate), boot=boot)
+        inbox = bus_keys.collab_inbox(mission, u)[:-2]
+        replayed: list[Decision] = []
+
+        def feed(ev: Any, now: float) -> None:
+            try:
+                out = fsm.handle(ev, now)
+            except CollabProtocolError as e:
+                res.notes.append(f"UAV {u}: the FSM refused a recorded input at t={now:.2f}s: {e}")
+                return
+            take(out)
+
+        def take(out: list) -> None:
+            for a in out:
+                if isinstance(a, Transition):
+                    replayed.append(_decision(a))
+
+        for lt, key, m in samples:
+            if cut is not None and lt >= cut:
+                break
+            now = clock(lt)
+            if isinstance(m, Transition):
+                if m.uav != u:
+                    continue
+                now = m.time
+                take(fsm.poll(now))                       # timers fire when they fired live
+                if m.event == "at_risk" and m.req_id in requests:
+                    r = requests[m.req_id]
+                    o = fsm.owned.get(r.target)
+                    if o is not None:
+                        feed(Forecast(((r.target, o.deadline + 1e6, ALL_ACTIVITIES & ~r.activities),)), now)
+                elif m.event in ("inserted", "insert_failed"):
+                    feed(WorkInserted(m.req_id, m.event == "inserted"), now)
+                continue
+            heard = key.startswith(inbox) or any(key.startswith(p[:-1]) for p in bus_keys.collab_broadcast(mission)) \
+                or (key.endswith("/event") and isinstance(m, Claims))
+            if not heard:
+                continue
+            take(fsm.poll(now))
+            if isinstance(m, TargetDone) and m.uav == u and m.target in fsm.owned:
+                feed(WorkFinished(m.target), now)         # what made the agent publish it
+            if isinstance(m, (HelpRequest, HelpOffer, HelpAward, HelpAck, TargetDone, TargetSkipped, Claims)):
+                feed(m, now)
+        if cut is not None:
+            last = clock(cut)
+            recorded = [d for d in recorded if d.time < last]
+        res.agents += 1
+        res.recorded += len(recorded)
+        res.replayed += len(replayed)
+        sm = difflib.SequenceMatcher(a=[d.key() for d in recorded], b=[d.key() for d in replayed], autojunk=False)
+        for op, i1, i2, j1, j2 in sm.get_opcodes():
+            if op == "equal":
+                continue
+            a, b = recorded[i1:i2], replayed[j1:j2]
+            for k in range(max(len(a), len(b))):
+                res.differences.append((u, a[k] if k < len(a) else None, b[k] if k < len(b) else None))
+    return res
