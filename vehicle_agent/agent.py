@@ -42,7 +42,8 @@ COMPID = mavlink.MAV_COMP_ID_ONBOARD_COMPUTER
 class VehicleAgent:
     def __init__(self, profile: predict.UavProfile, mavlink_address: str | Connection, bus: Bus, *,
                  collab: bool = True, config: Config | None = None, mission_start: float | None = None,
-                 autopilot_compid: int = 1, publish_period: float = 0.5, wall=time.monotonic):
+                 autopilot_compid: int = 1, publish_period: float = 0.5, poll_wait: float = 0.005,
+                 wall=time.monotonic):
         self.p, self.bus, self.wall = profile, bus, wall
         self.uav, self.mission = profile.uav, profile.mission
         self.cfg = replace(config or Config(), collaborate=collab and (config or Config()).collaborate)
@@ -52,6 +53,9 @@ class VehicleAgent:
         self.client = MissionClient(target=(self.uav, autopilot_compid), sysid=self.uav, compid=COMPID)
         self.mission_start = mission_start
         self.publish_period = publish_period
+        self.poll_wait = poll_wait             # wall s one step waits for MAVLink (bus latency bound)
+        self.autopilot = (self.uav, autopilot_compid)
+        self.link_ok = False                   # autopilot heard within Link.lost_after
         keys = [(k, COLLAB_TYPES) for k in bus_keys.collab_broadcast(self.mission)] + [
             (bus_keys.collab_inbox(self.mission, self.uav), COLLAB_TYPES),
             (f"{bus_keys.mission_prefix(self.mission)}/uav/*/event", COLLAB_TYPES),
@@ -123,8 +127,9 @@ class VehicleAgent:
         self.conn.close()
 
     # -- one iteration -------------------------------------------------------------------------
-    def step(self, wait: float = 0.005) -> None:
+    def step(self, wait: float | None = None) -> None:
         wall = self.wall()
+        wait = self.poll_wait if wait is None else wait
         for m in self.link.poll(wall) + self.client.poll(wall):
             self.conn.send(m)
         for msg in self.conn.receive(wait):
@@ -132,6 +137,11 @@ class VehicleAgent:
             for m in self.client.handle(msg, self.wall()):
                 self.conn.send(m)
             self._telemetry(msg)
+        for ev in self.link.pop_events():
+            if (ev.peer.sysid, ev.peer.compid) == self.autopilot:
+                self.link_ok = type(ev).__name__ != "PeerLost"
+                log.log(logging.WARNING if not self.link_ok else logging.INFO, "agent %s: autopilot link %s",
+                        self.uav, "lost" if not self.link_ok else "up")
         self._mission_ops()
         for q in self._queues:
             while not q.empty():
@@ -314,7 +324,7 @@ class VehicleAgent:
 
     # -- FSM -----------------------------------------------------------------------------------
     def _estimate(self, req, now: float):
-        if self.schedule is None or self.position is None or self._holding():
+        if self.schedule is None or self.position is None or self._holding() or not self.link_ok:
             return None
         q = predict.quote(self.p, self.schedule, self._progress(now), req, min(0.0, self.cfg.risk_margin))
         return None if q is None else Quote(finish=q[0], detour=q[1])
