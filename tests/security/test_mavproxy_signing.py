@@ -1,0 +1,83 @@
+"""MAVProxy (unmodified, stdin-driven) and a signed emulated vehicle with the same passphrase: refused
+before `signing setup PASSPHRASE`, obeyed after it (mode change and a `wp load` mission upload)."""
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from emulator import Emulator, EmulatorConfig, RealClock, VehicleSpec
+from swarmlink.geo import enu_to_geodetic
+from swarmlink.signing import passphrase_key
+
+pytestmark = pytest.mark.external
+ORIGIN = (47.397742, 8.545594, 488.0)
+MAVPROXY = shutil.which("mavproxy.py") or str(Path(sys.executable).with_name("mavproxy.py"))
+PASSPHRASE = "swarm-secret-42"
+
+
+def _wpl(path: Path) -> None:
+    rows = ["QGC WPL 110"]
+    for seq, (cmd, e, n, u) in enumerate([(16, 0, 0, 0), (22, 0, 0, 10), (16, 30, 0, 10), (21, 30, 0, 0)]):
+        lat, lon, _ = enu_to_geodetic(e, n, u, *ORIGIN)
+        rows.append("\t".join(str(x) for x in (seq, int(seq == 0), 0 if seq == 0 else 3, cmd, 0, 0, 0, 0,
+                                                f"{lat:.8f}", f"{lon:.8f}", f"{u:.2f}", 1)))
+    path.write_text("\n".join(rows) + "\n")
+
+
+def _wait(pred, timeout: float) -> bool:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if pred():
+            return True
+        time.sleep(0.2)
+    return pred()
+
+
+@pytest.mark.skipif(not Path(MAVPROXY).exists(), reason="MAVProxy not installed")
+def test_mavproxy_signing_setup_passphrase(tmp_path):
+    _wpl(tmp_path / "m.txt")
+    cfg = EmulatorConfig(vehicles=(VehicleSpec(sysid=1),), origin=ORIGIN, base_ports=(0,),
+                         signing_key=passphrase_key(PASSPHRASE))
+    emu = Emulator(cfg, clock=RealClock(speed=1.0)).start()
+    host, port = emu.address(1)
+    proc = subprocess.Popen(
+        [sys.executable, MAVPROXY, f"--master=udpout:{host}:{port}",
+         "--default-modules=wp,param,cmdlong,misc,mode,signing", f"--state-basedir={tmp_path}", "--nowait"],
+        stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=tmp_path,
+        env={**os.environ, "MAVLINK20": "1", "HOME": str(tmp_path)})
+
+    def say(cmd: str) -> None:
+        proc.stdin.write(cmd + "\n")
+        proc.stdin.flush()
+
+    try:
+        assert _wait(lambda: emu.call(lambda e: e.guards[0].rejected) > 0, 20), "MAVProxy never talked"
+        time.sleep(2.0)
+        mode0 = emu.state(1)["mode"]
+        say("mode GUIDED")                              # unsigned: refused
+        time.sleep(3.0)
+        assert emu.state(1)["mode"] == mode0 != "GUIDED"
+        say(f"signing setup {PASSPHRASE}")             # sends SETUP_SIGNING (unsigned: refused) and signs
+        time.sleep(2.0)
+        say("mode GUIDED")
+        assert _wait(lambda: emu.state(1)["mode"] == "GUIDED", 15), "signed MAVProxy was not obeyed"
+        say("wp load m.txt")
+        assert _wait(lambda: emu.state(1)["mission_count"] == 4, 20), "signed wp load did not complete"
+        say("exit")
+    finally:
+        try:
+            out, _ = proc.communicate(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            out, _ = proc.communicate()
+        emu.stop()
+    assert emu.error is None
+    assert "Setup signing key" in out, out[-2000:]
+    counts = emu.state(1)["signing"]
+    assert counts["accepted"] > 0 and counts["unsigned"] > 0 and counts["bad_signature"] == 0
