@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 import random
+from operator import getitem
 import time
 from dataclasses import dataclass
 from typing import Callable
@@ -60,7 +61,9 @@ class Annealer:
         self.dr = inst.dist_rows()
         self.ret_d = inst.ret_dist.tolist()
         self.prefilter = objective == "distance"
-        self.t0_scale = 1.0        # initial temperature: accept the median worsening move with p = 1/2
+        # initial temperature: the median worsening move accepted with p = 1/2 (small instances)
+        # or p = 0.1 (from 100 targets, where the budget is too short to wander)
+        self.t0_scale = 1.0 if n < 100 else 0.3
         self.t_end_ratio = 1e-4    # final temperature of each run, relative to the initial one
 
     # -- scoring ------------------------------------------------------------------------------
@@ -72,7 +75,7 @@ class Annealer:
         if not seq:
             return 0.0
         dr = self.dr
-        d = dr[self.inst.n + m][seq[0]] + sum(dr[a][b] for a, b in zip(seq, seq[1:]))
+        d = dr[self.inst.n + m][seq[0]] + sum(map(getitem, map(dr.__getitem__, seq[:-1]), seq[1:]))
         if self.inst.returns:
             d += self.ret_d[seq[-1]][m]
         return d
