@@ -22,7 +22,7 @@ from swarmlink.bus_config import BusConfig, open_hub
 from swarmlink.collab_messages import HelpAck, HelpRequest, TargetDone, Transition
 from swarmlink.mavlink.gcs import Gcs
 from swarmlink.mavlink.items import mavlink as M
-from vehicle_agent.agent import VehicleAgent
+from vehicle_agent.agent import AgentPool, VehicleAgent
 from vehicle_agent.collab_fsm import Config
 from vehicle_agent.predict import UavProfile
 
@@ -110,7 +110,8 @@ def profile(s: sc.Scenario, uid: int) -> UavProfile:
                       mission=s.mission.name)
 
 
-def fly(collab: bool, bus_loss: float = 0.0, sim_limit: float = 160.0, restart_helper: bool = False) -> dict:
+def fly(collab: bool, bus_loss: float = 0.0, sim_limit: float = 160.0, restart_helper: bool = False,
+        pooled: bool = False) -> dict:
     s = sc.loads(SCENARIO)
     inst = build(s)
     idx = {t: i for i, t in enumerate(inst.target_ids)}
@@ -119,7 +120,7 @@ def fly(collab: bool, bus_loss: float = 0.0, sim_limit: float = 160.0, restart_h
     emu = Emulator(emulator_config(s), clock=RealClock(speed=SPEED)).start()
     hub_session, hub_cfg = open_hub()
     hub = Bus(hub_session, name="hub")
-    buses, agents, gcss = [], [], []
+    buses, agents, gcss, pool = [], [], [], None
     done: dict[int, TargetDone] = {}
     seen = {"requests": 0, "granted": 0, "transitions": [], "done_count": {}, "helper": None, "restarted": None}
     lock = threading.Lock()
@@ -143,8 +144,9 @@ def fly(collab: bool, bus_loss: float = 0.0, sim_limit: float = 160.0, restart_h
             host, port = emu.address(u.id)
             bus = Bus.open(BusConfig.client(hub_cfg.endpoint), loss=Loss(incoming=bus_loss, seed=u.id), name=f"a{u.id}")
             buses.append(bus)
-            agents.append(VehicleAgent(profile(s, u.id), f"udpout:{host}:{port}", bus, collab=collab,
-                                       config=FSM).start())
+            a = VehicleAgent(profile(s, u.id), f"udpout:{host}:{port}", bus, collab=collab, config=FSM)
+            agents.append(a if pooled else a.start())
+        pool = AgentPool(agents).start() if pooled else None
         for u in s.uavs:                                 # the ground station's part
             host, port = emu.address(u.id)
             g = Gcs(f"udpout:{host}:{port}", target=(u.id, 1))
@@ -174,6 +176,8 @@ def fly(collab: bool, bus_loss: float = 0.0, sim_limit: float = 160.0, restart_h
                              hold=a.hold_since, edits=len(a._edits), op=a._op_kind if a._op else "",
                              saw=a._saw_takeoff, errors=a.errors, bus=a.bus.counters) for a in agents}
     finally:
+        if pool is not None:
+            pool.stop()
         for a in agents:
             a.stop()
         for g in gcss:
@@ -201,7 +205,7 @@ def test_collaboration_keeps_every_deadline(runs):
 
 
 def test_without_collaboration_a_target_is_late(runs):
-    r = fly(collab=False)
+    r = fly(collab=False, pooled=True)          # and the agents stepped by one AgentPool thread
     assert sorted(r["done"]) == [1, 2, 3, 4], r
     assert 2 in r["late"] and r["requests"] == 0
 
