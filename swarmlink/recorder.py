@@ -64,7 +64,8 @@ def _dumps(d: Any) -> bytes:
 class Recorder:
     def __init__(self, path: str | Path, *, chunk_size: int = 64 * 1024, flush_interval: float = 0.5,
                  compression: str = "lz4", decode: bool = True, locations: bool = True,
-                 threaded: bool = True, clock_ns: Callable[[], int] = time.time_ns):
+                 threaded: bool = True, max_backlog: int = 100_000,
+                 clock_ns: Callable[[], int] = time.time_ns):
         self.path = str(path)
         Path(self.path).parent.mkdir(parents=True, exist_ok=True)
         self._file = open(self.path, "wb")
@@ -87,6 +88,7 @@ class Recorder:
         self._finished = False          # file finished
         self._dirty = False
         self._interval = flush_interval
+        self._max_backlog = max_backlog
         self._last_flush = time.monotonic()
         self._q: queue.SimpleQueue | None = None
         self._thread: threading.Thread | None = None
@@ -97,8 +99,12 @@ class Recorder:
 
     # -- the writer side -------------------------------------------------------------------------
     def _submit(self, fn: Callable[..., None], *args: Any) -> None:
-        if self._q is not None:
-            self._q.put((fn, args))
+        q = self._q
+        if q is not None:
+            if q.qsize() > self._max_backlog:      # back-pressure, never loss: wait for the writer
+                while q.qsize() > self._max_backlog // 2 and self._thread.is_alive():
+                    time.sleep(0.001)
+            q.put((fn, args))
         else:
             with self._lock:
                 fn(*args)

@@ -207,3 +207,15 @@ def test_unthreaded_mode_writes_the_same_recording(synth, tmp_path):
     read(path, lambda ch, m: a.append((ch.topic, m.log_time, m.data)))
     read(other, lambda ch, m: b.append((ch.topic, m.log_time, m.data)))
     assert a == b and res2.expected == dict(res.expected, mcap=other)
+
+
+def test_a_full_backlog_blocks_the_producer_instead_of_losing(tmp_path):
+    path = str(tmp_path / "bp.mcap")
+    rec = Recorder(path, max_backlog=50)
+    for k in range(5000):
+        rec.zenoh("swarm/b/uav/1/state", b'{"type":"x","v":1,"k":%d}' % k)
+        assert rec.backlog <= 51
+    assert rec.close() == 5000
+    ks = []
+    read(path, lambda ch, m: ks.append(json.loads(m.data)["k"]))
+    assert ks == list(range(5000))
