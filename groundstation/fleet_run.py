@@ -42,7 +42,8 @@ def fly(scenario: Scenario, *, speed: float = 1.0, collab: bool = True, record: 
         signing_key: bytes | None = None, live_file: bool = True, agents: bool = True,
         on_fleet: Callable[[Fleet], None] | None = None, on_status: Callable[[Fleet], None] | None = None,
         on_phase: Callable[[str], None] | None = None, info: RunInfo | None = None,
-        agent_config: Any = None, objective: str = "time", plan_iterations: int | None = None) -> dict:
+        agent_config: Any = None, objective: str = "time", plan_iterations: int | None = None,
+        connect_timeout: float = 15.0) -> dict:
     from groundstation.planner import plan as make_plan
     from swarmlink.recorder import Recorder
 
@@ -85,7 +86,7 @@ def fly(scenario: Scenario, *, speed: float = 1.0, collab: bool = True, record: 
         info.endpoint = endpoint
         if live_file:
             write_live(scenario.mission.name, endpoint, path)
-        opts = FleetOptions(speed=speed, collab=collab, horizon=horizon)
+        opts = FleetOptions(speed=speed, collab=collab, horizon=horizon, connect_timeout=connect_timeout)
         fleet = Fleet(scenario, plan, addresses, bus=bus, recorder=rec, options=opts, on_status=on_status,
                       on_lost=emb.stop_agent if emb is not None else None, signing_key=signing_key)
         fleet.run_extra = extra

@@ -41,6 +41,8 @@ def add_options(p: argparse.ArgumentParser, speed: float, seed: int = 0) -> None
                    help="annealing iterations (default 100000: the same plan on every machine)")
     p.add_argument("--connect", nargs="+", metavar="SYSID=ADDRESS",
                    help="fly real vehicles instead of the emulator, e.g. 1=udpout:127.0.0.1:14560")
+    p.add_argument("--connect-timeout", type=float, default=15.0, metavar="S",
+                   help="seconds to wait for every vehicle's first heartbeat (default 15)")
     p.add_argument("--zenoh-connect", metavar="ENDPOINT", help="with --connect: join this Zenoh router "
                    "(where the vehicles' agents are) instead of hosting a hub")
     p.add_argument("--zenoh-listen", metavar="ENDPOINT", help="host the bus on this endpoint "
@@ -102,6 +104,8 @@ def execute(args: argparse.Namespace, scenario_path: str, human_intro: str | Non
                         format="%(asctime)s %(name)s %(message)s")
     if not args.speed > 0 or args.speed > 1000:
         raise CliError("--speed must be > 0 and <= 1000", 2)
+    if not args.connect_timeout > 0:
+        raise CliError("--connect-timeout must be positive", 2)
     if args.plan_iterations <= 0:
         raise CliError("--plan-iterations must be positive", 2)
     connect = parse_connect(args.connect)
@@ -120,7 +124,7 @@ def execute(args: argparse.Namespace, scenario_path: str, human_intro: str | Non
         result = fly(s, speed=args.speed, collab=not args.no_collab, record=args.record, seed=args.seed,
                      connect=connect, zenoh_connect=args.zenoh_connect, zenoh_listen=args.zenoh_listen,
                      horizon=args.horizon, signing_key=key, plan_iterations=args.plan_iterations,
-                     objective=args.objective,
+                     objective=args.objective, connect_timeout=args.connect_timeout,
                      on_status=lambda f: view.update(status_snapshot(f)), on_phase=view.message, info=info)
     except (FleetError, BusConfigError, TransportError, OSError) as e:
         raise CliError(str(e), 1) from None

@@ -1,0 +1,28 @@
+"""`swarm demo` end to end (emulator, 5 agents, Zenoh hub, MCAP) through the real CLI: every target
+completed, no deadline missed with collaboration on, the JSON keys of design.md section 3 exactly,
+and `swarm replay --json` of the recording prints the same object."""
+from __future__ import annotations
+
+import json
+
+from groundstation.cli import main
+
+KEYS = ["scenario", "vehicles", "targets", "targets_completed", "late_targets", "collaboration_requests",
+        "collaborations_granted", "sim_time_s", "wall_time_s", "mcap", "messages_recorded"]
+
+
+def test_demo_keeps_every_deadline_with_collaboration(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)                   # logs/.live.json goes to this test's own folder
+    mcap = str(tmp_path / "demo.mcap")
+    assert main(["demo", "--json", "--speed", "15", "--record", mcap]) == 0
+    out = capsys.readouterr().out.strip().splitlines()
+    r = json.loads(out[-1])
+    assert list(r) == KEYS
+    assert r["scenario"] == "demo" and r["vehicles"] == 5 and r["targets"] == 20
+    assert r["targets_completed"] == 20 and r["late_targets"] == 0, r
+    assert r["collaboration_requests"] >= 1 and r["collaborations_granted"] >= 1, r
+    assert r["mcap"] == mcap and r["messages_recorded"] > 1000
+    assert 0 < r["sim_time_s"] < 300 and r["wall_time_s"] > 0
+    assert not (tmp_path / "logs" / ".live.json").exists()        # removed when the run ends
+    assert main(["replay", mcap, "--json"]) == 0
+    assert json.loads(capsys.readouterr().out.strip().splitlines()[-1]) == r

@@ -1,0 +1,89 @@
+"""A vehicle fails mid-mission: the fleet runtime declares it lost (no heartbeat for 3 s of mission
+time), re-plans its remaining targets onto the others, re-uploads their missions, and every target
+is still completed - whole run on the emulator at x20 with real agents, Zenoh and MCAP."""
+from __future__ import annotations
+
+import json
+
+from groundstation import scenario as sc
+from groundstation.fleet_run import RunInfo, fly
+from groundstation.replay import load
+
+SCENARIO = """
+[mission]
+name = "lost-it"
+origin = { lat = 47.397742, lon = 8.545594, alt = 488.0 }
+
+[[uav_type]]
+name = "quad"
+cruise_speed = 10.0
+max_accel = 2.5
+detect = 3.0
+handle = 4.0
+assess = 3.0
+
+[[uav]]
+id = 1
+type = "quad"
+start = [0.0, 0.0, 30.0]
+
+[[uav]]
+id = 2
+type = "quad"
+start = [300.0, 0.0, 30.0]
+
+[[uav]]
+id = 3
+type = "quad"
+start = [0.0, 300.0, 30.0]
+
+[[target]]
+id = 1
+position = [40.0, 0.0, 30.0]
+deadline = 200.0
+
+[[target]]
+id = 2
+position = [80.0, 20.0, 30.0]
+deadline = 220.0
+
+[[target]]
+id = 3
+position = [300.0, 60.0, 30.0]
+deadline = 200.0
+
+[[target]]
+id = 4
+position = [0.0, 360.0, 30.0]
+deadline = 200.0
+
+[[disturbance]]
+uav = 1
+at = 6.0
+kind = "failure"
+"""
+
+
+def test_lost_vehicle_targets_are_completed_by_the_others(tmp_path):
+    s = sc.loads(SCENARIO, "lost.toml")
+    info = RunInfo()
+    mcap = str(tmp_path / "lost.mcap")
+    r = fly(s, speed=20, record=mcap, live_file=False, plan_iterations=5000, info=info)
+    f = info.fleet
+    planned_1 = set(info.plan.route(1).targets)
+    assert planned_1, "the plan must give UAV 1 work for this test to mean anything"
+    assert f.vehicles[1].lost
+    assert r["targets_completed"] == 4 and r["late_targets"] == 0, r
+    for t in planned_1:
+        assert f.done[t]["uav"] != 1, f.done[t]           # done by another UAV after the re-plan
+    rp = load(mcap)
+    assert rp.tally.summary(mcap, r["messages_recorded"]) == r
+    links = [ev for ev in _events(mcap, "link") if ev["uav"] == 1]
+    assert [e["state"] for e in links] == ["up", "lost"]
+    assert info.agent_errors == 0
+
+
+def _events(path, kind):
+    from swarmlink.record_reader import Recording, iter_messages
+    rec = Recording(path)
+    return [json.loads(m.data) for ch, m in iter_messages(path, rec) if ch.topic == f"/events/{kind}"]

@@ -1,0 +1,111 @@
+"""Operator commands against a live run, from "another terminal" (the real CLI over Zenoh, in this
+process): `swarm status`, `swarm command pause|resume`, and `swarm target add` - the new target is
+inserted into a UAV's remaining route, its mission re-uploaded, and it is done before its deadline."""
+from __future__ import annotations
+
+import json
+import threading
+import time
+
+from groundstation import scenario as sc
+from groundstation.cli import main
+from groundstation.fleet_run import RunInfo, fly
+
+SCENARIO = """
+[mission]
+name = "ops-it"
+origin = { lat = 47.397742, lon = 8.545594, alt = 488.0 }
+
+[[uav_type]]
+name = "quad"
+cruise_speed = 10.0
+max_accel = 2.5
+detect = 3.0
+handle = 4.0
+assess = 3.0
+
+[[uav]]
+id = 1
+type = "quad"
+start = [0.0, 0.0, 30.0]
+
+[[uav]]
+id = 2
+type = "quad"
+start = [300.0, 0.0, 30.0]
+
+[[target]]
+id = 1
+position = [60.0, 0.0, 30.0]
+deadline = 150.0
+
+[[target]]
+id = 2
+position = [120.0, 40.0, 30.0]
+deadline = 200.0
+
+[[target]]
+id = 3
+position = [300.0, 80.0, 30.0]
+deadline = 150.0
+
+[[target]]
+id = 4
+position = [300.0, 160.0, 30.0]
+deadline = 200.0
+"""
+
+
+def wait(pred, timeout=30.0):
+    end = time.monotonic() + timeout
+    while not pred():
+        assert time.monotonic() < end, "timed out"
+        time.sleep(0.02)
+
+
+def test_status_pause_resume_and_a_target_added_at_run_time(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    s = sc.loads(SCENARIO, "ops.toml")
+    info, box = RunInfo(), {}
+
+    def go():
+        try:
+            box["r"] = fly(s, speed=10, record=str(tmp_path / "ops.mcap"), plan_iterations=5000, info=info)
+        except BaseException as e:      # reported by the test thread
+            box["e"] = e
+    th = threading.Thread(target=go, daemon=True)
+    th.start()
+    try:
+        wait(lambda: info.fleet is not None and info.fleet.state == "flying" and info.fleet.mission_time() > 3
+             or "e" in box)
+        assert "e" not in box, box.get("e")
+        f = info.fleet
+        bus = ["--mission", "ops-it", "--timeout", "10"]          # the endpoint comes from logs/.live.json
+        assert main(["status", "--json"] + bus) == 0
+        st = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+        assert st["state"] == "flying" and [r["uav"] for r in st["rows"]] == [1, 2]
+        assert st["rows"][0]["mode"] == "AUTO" and st["targets"] == 4
+
+        assert main(["command", "pause", "--uav", "2"] + bus) == 0
+        assert "LOITER" in capsys.readouterr().out
+        wait(lambda: f.vehicles[2].link.mode_name == "LOITER")
+        assert f.vehicles[1].link.mode_name == "AUTO"
+        assert main(["command", "resume", "--uav", "2"] + bus) == 0
+        wait(lambda: f.vehicles[2].link.mode_name == "AUTO")
+
+        deadline = f.mission_time() + 70.0
+        assert main(["target", "add", "--position", "250", "120", "30", "--deadline", str(deadline)] + bus) == 0
+        said = capsys.readouterr().out
+        assert "target 5 -> UAV 2" in said and "cannot be met" not in said, said
+        assert main(["command", "land", "--uav", "7"] + bus) == 1             # no such UAV: refused
+        th.join(120)
+    finally:
+        if info.fleet is not None and th.is_alive():
+            info.fleet.stop_requested = True
+            th.join(30)
+    assert "e" not in box, box.get("e")
+    r = box["r"]
+    assert r["targets"] == 5 and r["targets_completed"] == 5 and r["late_targets"] == 0, r
+    assert info.fleet.done[5]["uav"] == 2 and info.fleet.done[5]["time"] <= deadline
+    assert main(["replay", str(tmp_path / "ops.mcap"), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out.strip().splitlines()[-1]) == r
