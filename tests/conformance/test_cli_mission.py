@@ -90,3 +90,21 @@ def test_signed_vehicle_accepts_only_the_key(tmp_path, capsys):
     finally:
         shell.stop()
     assert "clear mission failed" in capsys.readouterr().err
+
+
+def test_signed_emulator_accepts_only_the_key(tmp_path, capsys):
+    emulator = pytest.importorskip("emulator")
+    key = bytes(range(1, 33))
+    (tmp_path / "k.key").write_text(key.hex() + "\n")
+    (tmp_path / "m.txt").write_text(WPL)
+    cfg = emulator.EmulatorConfig(vehicles=(emulator.VehicleSpec(sysid=1),), origin=(47.397742, 8.545594, 488.0),
+                                  base_ports=(0,), signing_key=key)
+    with emulator.Emulator(cfg, clock=emulator.RealClock(speed=1.0)) as emu:
+        host, port = emu.address(1)
+        addr = f"udpout:{host}:{port}"
+        assert main(["mission", "upload", str(tmp_path / "m.txt"), "--to", addr, "-q",
+                     "--signing-key", str(tmp_path / "k.key")]) == 0
+        assert emu.state(1)["mission_count"] == 25
+        assert main(["mission", "clear", "--from", addr, "-q", "--connect-timeout", "3", "--timeout", "0.2",
+                     "--retries", "1"]) == 1
+        assert emu.state(1)["mission_count"] == 25
