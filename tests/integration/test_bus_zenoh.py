@@ -182,3 +182,22 @@ def test_zenoh_config_disables_multicast_and_pins_loopback():
     cl = BusConfig.client("tcp/127.0.0.1:7447").to_zenoh()
     assert json.loads(cl.get_json("listen/endpoints")) == []      # a client never listens
     assert json.loads(cl.get_json("scouting/multicast/enabled")) is False
+
+
+def test_mavlink_telemetry_bridge_keys(hub):
+    import os
+    os.environ.setdefault("MAVLINK20", "1")
+    from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+    hb, cfg = hub
+    frame = mavlink.MAVLink(None, 7, 1).heartbeat_encode(2, 3, 0, 0, 4).pack(mavlink.MAVLink(None, 7, 1))
+    with client(cfg) as b:
+        got = []
+        b.subscribe_raw(K.mavlink_all(7), lambda k, p: got.append((k, p)))
+        end = time.monotonic() + TIMEOUT
+        while not got and time.monotonic() < end:
+            hb.publish_mavlink(frame)
+            time.sleep(0.05)
+        assert got[0] == ("mavlink/7/1/HEARTBEAT", frame)
+    with pytest.raises(ValueError, match="not a MAVLink frame"):
+        hb.publish_mavlink(b"\x00\x01")
