@@ -202,7 +202,7 @@ def report(rp: Replay, path_arg: str) -> str:
         for (link, d), st in sorted(rp.links.items()):
             dur = max(1e-9, (st.last_ns - st.first_ns) / 1e9)
             out.append(f"  {link:>10} {d}: {st.frames:>8} frames {st.bytes / 1024:>9.1f} KiB "
-                       f"{st.frames / dur:>7.1f}/s  lost {st.lost} ({100 * st.loss_fraction:.1f}%)")
+                       f"{st.frames / dur:>7.1f}/s (wall)  lost {st.lost} ({100 * st.loss_fraction:.1f}%)")
     out.append(f"Result: {s['targets_completed']}/{s['targets']} targets completed, {s['late_targets']} late, "
                f"{s['collaborations_granted']}/{s['collaboration_requests']} collaborations granted")
     return "\n".join(out)
