@@ -7,14 +7,15 @@ slack/latest_start/path`), so any object of that shape works.
 """
 from __future__ import annotations
 
+import tomllib
 from typing import Any, Iterable, Sequence
 
-from groundstation.scenario import Scenario
+from groundstation.scenario import Scenario, dumps
 from swarmlink.mavlink.items import MissionItem
 from swarmlink.slackmeta import (ARDUPILOT, Flavor, MissionFormatError, MissionSchedule, MissionVisit,
                                  TargetMeta, decode, encode)
 
-__all__ = ["schedule_of", "build_mission", "build_missions", "decode_mission", "MissionFormatError"]
+__all__ = ["schedule_of", "build_mission", "build_missions", "decode_mission", "plan_message", "MissionFormatError"]
 
 
 def _return_path(scenario: Scenario, last, start) -> tuple:
@@ -83,3 +84,14 @@ def decode_mission(scenario: Scenario, items: Sequence[MissionItem] | Iterable[M
                    flavor: Flavor | None = None) -> MissionSchedule:
     """A downloaded mission back to its schedule (times, slack, deadlines, paths in scenario ENU)."""
     return decode(items, scenario.mission.origin, flavor)
+
+
+def plan_message(scenario: Scenario, plan: Any, mission_start: float | None = None) -> dict:
+    """The `plan` dict of the gcs_plan bus message the agents read: the plan as `swarm plan --json`
+    prints it, the scenario document (so an agent started without --scenario learns its UAV type,
+    the origin and the obstacles) and the mission start in the autopilots' boot seconds."""
+    d = dict(plan.to_dict()) if hasattr(plan, "to_dict") else {}
+    d["scenario"] = tomllib.loads(dumps(scenario))
+    if mission_start is not None:
+        d["mission_start"] = float(mission_start)
+    return d

@@ -32,6 +32,7 @@ from swarmlink.mavlink.mission_client import MissionClient
 from swarmlink.mavlink.transport import Connection
 from swarmlink.slackmeta import MissionFormatError, MissionSchedule, TargetMeta, decode, detect_flavor, encode
 from vehicle_agent import predict
+from vehicle_agent.profile import ProfileError, profile_from_dict
 from vehicle_agent.collab_fsm import (CollabFSM, CollabProtocolError, Config, Forecast, InsertWork, Owned, Quote,
                                       RemoveWork, WorkFinished, WorkInserted)
 
@@ -40,12 +41,17 @@ COMPID = mavlink.MAV_COMP_ID_ONBOARD_COMPUTER
 
 
 class VehicleAgent:
-    def __init__(self, profile: predict.UavProfile, mavlink_address: str | Connection, bus: Bus, *,
+    def __init__(self, profile: predict.UavProfile | None, mavlink_address: str | Connection, bus: Bus, *,
                  collab: bool = True, config: Config | None = None, mission_start: float | None = None,
                  autopilot_compid: int = 1, publish_period: float = 0.5, poll_wait: float = 0.005,
-                 wall=time.monotonic):
+                 uav: int | None = None, mission: str | None = None, wall=time.monotonic):
+        """profile None: wait for the ground station's plan message to carry the scenario
+        (`plan["scenario"]`, the scenario file as a dict); then `uav` and `mission` are required."""
+        if profile is None and (uav is None or mission is None):
+            raise ValueError("without a profile, give uav= and mission=")
         self.p, self.bus, self.wall = profile, bus, wall
-        self.uav, self.mission = profile.uav, profile.mission
+        self.uav = profile.uav if profile else int(uav)
+        self.mission = profile.mission if profile else str(mission)
         self.cfg = replace(config or Config(), collaborate=collab and (config or Config()).collaborate)
         self.conn = Connection(mavlink_address, sysid=self.uav, compid=COMPID) \
             if isinstance(mavlink_address, str) else mavlink_address
@@ -164,9 +170,10 @@ class VehicleAgent:
         t = msg.get_type()
         if t == "GLOBAL_POSITION_INT":
             self.sim_s, self._sim_wall = msg.time_boot_ms / 1000.0, self.wall()
-            o = self.p.origin
-            e, n, _ = geodetic_to_enu(msg.lat / 1e7, msg.lon / 1e7, o[2], *o)
-            self.position = (e, n, msg.relative_alt / 1000.0)
+            if self.p is not None:
+                o = self.p.origin
+                e, n, _ = geodetic_to_enu(msg.lat / 1e7, msg.lon / 1e7, o[2], *o)
+                self.position = (e, n, msg.relative_alt / 1000.0)
         elif t == "SYSTEM_TIME" and msg.time_boot_ms:
             if self.sim_s is None or msg.time_boot_ms / 1000.0 > self.sim_s:
                 self.sim_s, self._sim_wall = msg.time_boot_ms / 1000.0, self.wall()
@@ -235,7 +242,7 @@ class VehicleAgent:
 
     def _adopt(self, items: list) -> None:
         """A mission read from the autopilot: decode it and (re)build the FSM from its coming visits."""
-        if items and self.seq < 0:                  # which visits are done needs MISSION_CURRENT first
+        if items and (self.seq < 0 or self.p is None):   # needs MISSION_CURRENT (what is done) and the origin
             self._unadopted = items
             return
         self._unadopted = None
@@ -349,9 +356,18 @@ class VehicleAgent:
                 self.mission_start = self.sim_now() - m.time
             return
         if isinstance(m, GcsPlan):
-            start = m.plan.get("mission_start") if isinstance(m.plan, dict) else None
-            if isinstance(start, (int, float)):
+            plan = m.plan if isinstance(m.plan, dict) else {}
+            start = plan.get("mission_start")
+            if isinstance(start, (int, float)) and not isinstance(start, bool):
                 self.mission_start = float(start)
+            if self.p is None and isinstance(plan.get("scenario"), dict):
+                try:
+                    self.p = replace(profile_from_dict(plan["scenario"], self.uav, "gcs_plan"), mission=self.mission)
+                except ProfileError as e:
+                    self.errors += 1
+                    log.warning("agent %s: %s", self.uav, e)
+            if self._unadopted is not None and self.seq >= 0:
+                self._adopt(self._unadopted)
             self._want_download = True
             return
         now = self.mission_time()

@@ -11,13 +11,13 @@ import time
 
 from emulator import Emulator, RealClock
 from groundstation import scenario as sc
-from groundstation.missionplan import build_missions
+from groundstation.missionplan import build_missions, plan_message
 from groundstation.planner import build
 from groundstation.planner.evaluator import evaluate
 from swarmlink import bus_keys
 from swarmlink.bus import Bus
 from swarmlink.bus_config import open_hub
-from swarmlink.bus_messages import UavState
+from swarmlink.bus_messages import GcsPlan, UavState
 from swarmlink.collab_messages import TargetDone
 from swarmlink.mavlink.gcs import Gcs
 from swarmlink.mavlink.items import mavlink as M
@@ -49,7 +49,11 @@ deadline = 100.0
 """
 
 
-def test_standalone_agent_process(tmp_path):
+import pytest
+
+
+@pytest.mark.parametrize("with_file", [True, False])
+def test_standalone_agent_process(tmp_path, with_file):
     path = tmp_path / "one.toml"
     path.write_text(SCENARIO)
     s = sc.load(path)
@@ -70,9 +74,18 @@ def test_standalone_agent_process(tmp_path):
     hub.subscribe(bus_keys.mission_all("cli-it"), on)
     host, port = emu.address(1)
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
+    where = ["--scenario", str(path)] if with_file else ["--mission", "cli-it"]   # else: from the plan message
     proc = subprocess.Popen([sys.executable, "-m", "vehicle_agent", "--uav", "1", "--mavlink", f"udpout:{host}:{port}",
-                             "--zenoh-connect", hub_cfg.endpoint, "--scenario", str(path)],
+                             "--zenoh-connect", hub_cfg.endpoint, *where],
                             stderr=subprocess.PIPE, text=True, env=env)
+    stop_plan = threading.Event()
+
+    def publish_plan():                     # the ground station repeats its plan for late joiners
+        msg = GcsPlan(plan=plan_message(s, plan))
+        while not stop_plan.wait(0.3):
+            hub.publish(bus_keys.gcs("cli-it", "plan"), msg)
+
+    threading.Thread(target=publish_plan, daemon=True).start()
     g = Gcs(f"udpout:{host}:{port}", target=(1, 1))
     try:
         g.connect(timeout=10)
@@ -82,6 +95,7 @@ def test_standalone_agent_process(tmp_path):
         assert g.command_long(M.MAV_CMD_COMPONENT_ARM_DISARM, (1,)).ok
         assert ev.wait(60), f"no target_done; agent said: {proc.stderr.read() if proc.poll() is not None else ''}"
     finally:
+        stop_plan.set()
         proc.send_signal(signal.SIGTERM)
         try:
             rc = proc.wait(15)

@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from groundstation import scenario as sc
-from groundstation.missionplan import build_mission, build_missions, decode_mission
+from groundstation.missionplan import build_mission, build_missions, decode_mission, plan_message
 from swarmlink.mavlink.items import MissionItem, mavlink
 
 DEMO = Path(__file__).resolve().parents[2] / "missions" / "demo.toml"
@@ -101,3 +101,17 @@ def test_real_plan_with_obstacle_paths_round_trips(end):
         assert back.end == end
         if end == "return" and r.home_path:
             assert len(back.return_path) == len(r.home_path) - 1
+
+
+def test_plan_message_carries_what_an_agent_needs():
+    import json
+
+    from groundstation.planner import plan as make_plan
+    from vehicle_agent.profile import profile_from_dict
+
+    s = sc.load(DEMO)
+    msg = plan_message(s, make_plan(s, solver="list"), mission_start=12.5)
+    msg = json.loads(json.dumps(msg))                        # what the bus carries
+    assert msg["mission_start"] == 12.5 and len(msg["routes"]) == len(s.uavs)
+    prof = profile_from_dict(msg["scenario"], 3)
+    assert (prof.cruise_speed, prof.handle, prof.mission) == (15.0, 14.0, "demo") and len(prof.obstacles) == 1
