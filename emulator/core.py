@@ -8,12 +8,14 @@ and inputs, it produces the same bytes: that is the lockstep repeatability guara
 from __future__ import annotations
 
 import heapq
+import logging
 import math
 
 import numpy as np
 
 from swarmlink.mavlink.items import mavlink as M
 from swarmlink.mavlink.mission_server import State
+from swarmlink.datagram import parse_datagram
 from swarmlink.signing import protect
 
 from .commands import Handlers
@@ -23,6 +25,7 @@ from .personality import personality
 from .telemetry import KINDS, Packer, Telemetry
 from .vehicle import Vehicle
 
+log = logging.getLogger("emulator")
 MAX_DATAGRAM = 1400
 RATE_FIELDS = {name: name.lower() for name in KINDS}
 
@@ -72,7 +75,7 @@ class Emulation:
         for d in cfg.disturbances:
             self._dist.setdefault(self.index[(d.network, d.sysid)], []).append(d)
         self._low_warned = np.zeros(self.n, bool)
-        self.stats = {"rx": 0, "tx_frames": 0, "bad": 0, "dropped_silent": 0}
+        self.stats = {"rx": 0, "tx_frames": 0, "bad": 0, "dropped_silent": 0, "errors": 0}
         assert k == self.intervals.shape[1]
 
     # ---- the world interface the vehicles use ------------------------------------------------------
@@ -130,18 +133,17 @@ class Emulation:
         if self.silent(i):
             self.stats["dropped_silent"] += 1
             return
-        try:
-            msgs = self.parsers[i].parse_buffer(data) or []
-        except Exception:  # malformed bytes must never stop the loop  # noqa: BLE001
-            self.stats["bad"] += 1
-            return
+        # one datagram = whole frames: a cut-off tail is dropped, never left to swallow the next datagram
+        msgs, bad = parse_datagram(self.parsers[i], data)
+        self.stats["bad"] += bad
         h = self.handlers[i]
         for m in msgs:
-            if m.get_type() == "BAD_DATA":
-                self.stats["bad"] += 1
-                continue
             self.stats["rx"] += 1
-            h.handle(m, wall)
+            try:
+                h.handle(m, wall)
+            except Exception:  # a hostile or odd message must never stop the vehicle  # noqa: BLE001
+                self.stats["errors"] += 1
+                log.exception("vehicle %d: error handling %s", self.vehicles[i].sysid, m.get_type())
         g = self.guards[i]
         if g is not None and g.rejected:
             warning = g.warning(wall)
