@@ -134,6 +134,7 @@ class MissionServer:
         self._events: list = []
         self.current = 0
         self.violations = 0
+        self.rejected: dict[int, int] = {}      # MAV_MISSION_RESULT -> error ACKs sent (hostile-input counts)
         self._mav = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid)
 
     # ---- read access ------------------------------------------------------------------------------
@@ -213,6 +214,8 @@ class MissionServer:
         return getattr(msg, "mission_type", mavlink.MAV_MISSION_TYPE_MISSION)
 
     def _ack(self, to: tuple[int, int], result: int, mission_type: int):
+        if result != mavlink.MAV_MISSION_ACCEPTED:
+            self.rejected[result] = self.rejected.get(result, 0) + 1
         return mavlink.MAVLink_mission_ack_message(to[0], to[1], result, mission_type)
 
     def _deny(self, op: str, mission_type: int) -> int | None:
