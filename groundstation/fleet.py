@@ -110,7 +110,7 @@ class Fleet:
         self.epochs: dict[int, int] = {}
         self.next_target_id = max(self.deadlines, default=0) + 1
         self._last_status = 0.0
-        self._flying_at: float | None = None
+        self.timeline: dict[str, float] = {}   # phase -> wall seconds since the runtime was created
         self.run_extra: dict = {}          # the recording's run metadata extras (re-written if targets are added)
         self.ops = None
         if bus is not None:
@@ -136,6 +136,9 @@ class Fleet:
 
     def alive(self) -> list[Vehicle]:
         return [v for v in self.vehicles.values() if not v.lost]
+
+    def _mark(self, phase: str) -> None:
+        self.timeline[phase] = self.wall() - self.wall0
 
     def _pump(self, pred: Callable[[], bool], timeout: float, what: str) -> None:
         if not self.io.run_until(pred, timeout, idle=self._idle):
@@ -183,6 +186,7 @@ class Fleet:
             raise FleetError(f"no heartbeat within {self.opt.connect_timeout:g} s from UAV {names}")
         for v in self.vehicles.values():
             self.event("link", time=0.0, uav=v.uav, state="up")
+        self._mark("connected")
 
     def upload(self) -> None:
         """Every mission in parallel, then every one verified by download."""
@@ -200,6 +204,7 @@ class Fleet:
                     self.event("mission_uploaded", time=0.0, uav=u, items=len(missions[u]))
                 elif attempt == 2:
                     raise FleetError(f"mission upload to UAV {u} failed: {op.result.message}")
+        self._mark("uploaded")
         ops = {v.uav: v.link.mission.download() for v in self.vehicles.values()}
         self._pump(lambda: all(op.done for op in ops.values()), 60 + 0.1 * len(ops), "verifying missions")
         for u, op in ops.items():
@@ -212,6 +217,7 @@ class Fleet:
             v.tracker.set_schedule(decode_mission(self.scenario, op.items))
             for vis in v.tracker.schedule.visits:
                 self.epochs[vis.target] = max(self.epochs.get(vis.target, 0), vis.meta.version)
+        self._mark("verified")
 
     def take_off(self) -> None:
         """GUIDED, arm, take off to the start altitude: all vehicles at once; wait until all are up."""
@@ -225,8 +231,11 @@ class Fleet:
                            (M.MAV_CMD_COMPONENT_ARM_DISARM, (1,)),
                            (M.MAV_CMD_NAV_TAKEOFF, (0, 0, 0, 0, 0, 0, alt[v.uav]))]
         self._commands(cmds, "arm and take-off", 30 + 0.05 * len(cmds))
-        self._flying_at = self.wall()
+        self._mark("take_off_accepted")
         climb = max(alt.values()) / 2.5 + 10
+        self._pump(lambda: all(v.link.armed and v.link.altitude > 1.0 for v in self.vehicles.values()),
+                   climb / self.opt.speed + 30, "waiting for every vehicle to leave the ground")
+        self._mark("flying")
         self._pump(lambda: all(v.link.altitude >= alt[v.uav] - 0.3 for v in self.vehicles.values()),
                    climb / self.opt.speed + 30, "waiting for every vehicle to reach its start altitude")
 
@@ -239,6 +248,7 @@ class Fleet:
                 for v in self.vehicles.values()}
         self._commands(cmds, "mission start (AUTO)", 30 + 0.05 * len(cmds))
         self.state = "flying"
+        self._mark("started")
         if self.bus is not None:
             from swarmlink import bus_keys
             from swarmlink.bus_messages import GcsPlan

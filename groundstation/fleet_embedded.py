@@ -11,6 +11,8 @@ vehicles (`--connect`) just the same.
 
 The agents share the hub's Zenoh session (one Bus wrapper each): 250 sessions would cost seconds
 to open and hundreds of threads; Zenoh delivers a session's own puts to its local subscribers.
+Past POOL_ABOVE agents they are stepped by one thread (vehicle_agent.agent.AgentPool) instead of
+one busy thread each, which would starve the two cores.
 Every agent's MAVLink link is recorded too (link name "agent<uav>").
 """
 from __future__ import annotations
@@ -26,6 +28,7 @@ from swarmlink.bus_config import BusConfig, open_hub, open_session
 from swarmlink.mavlink.transport import Connection
 
 log = logging.getLogger("groundstation.fleet")
+POOL_ABOVE = 16
 
 
 class RecordedConnection(Connection):
@@ -67,6 +70,8 @@ class Embedded:
         self.endpoint = ""
         self.addresses: dict[int, str] = {}
         self.agents: dict[int, Any] = {}
+        self.pool = None
+        self._retired: list = []              # pooled agents of lost vehicles: no longer stepped
         self._lock = threading.Lock()
 
     def start(self) -> "Embedded":
@@ -96,28 +101,45 @@ class Embedded:
         return self
 
     def _start_agents(self) -> None:
-        from vehicle_agent.agent import VehicleAgent
+        from vehicle_agent.agent import AgentPool, VehicleAgent
         from vehicle_agent.collab_fsm import Config
+        pooled = len(self.scenario.uavs) > POOL_ABOVE
         for u in self.scenario.uavs:
             conn = open_connection(self.addresses[u.id], u.id, 191, self.signing_key)
             if self.recorder is not None:
                 conn = RecordedConnection(conn, self.recorder, f"agent{u.id}")
             bus = Bus(self.bus.session, owns_session=False, name=f"agent-{u.id}")
-            self.agents[u.id] = VehicleAgent(profile(self.scenario, u.id), conn, bus, collab=self.collab,
-                                             config=self.agent_config or Config()).start()
+            a = VehicleAgent(profile(self.scenario, u.id), conn, bus, collab=self.collab,
+                             config=self.agent_config or Config())
+            self.agents[u.id] = a if pooled else a.start()
+        if pooled:
+            self.pool = AgentPool(list(self.agents.values()), poll_wait=0.01).start()
 
     def stop_agent(self, uav: int) -> None:
+        """The agent of a lost vehicle dies with it (it would otherwise keep claiming its targets)."""
         with self._lock:
             a = self.agents.pop(uav, None)
-        if a is not None:
-            log.info("stopping the agent of UAV %s", uav)
-            a.stop(timeout=2.0)
-            a.bus.close()
+        if a is None:
+            return
+        log.info("stopping the agent of UAV %s", uav)
+        if self.pool is not None:
+            self.pool.agents = [x for x in self.pool.agents if x is not a]   # the pool thread skips it from now on
+            self._retired.append(a)
+            return
+        a.stop(timeout=2.0)
+        a.bus.close()
 
     def agent_errors(self) -> int:
-        return sum(a.errors for a in self.agents.values())
+        return sum(a.errors for a in list(self.agents.values()) + self._retired)
 
     def stop(self) -> None:
+        if self.pool is not None:
+            self.pool.stop()                  # stops every agent still in it
+            for a in self._retired:
+                a.stop(timeout=1.0)
+            for a in list(self.agents.values()) + self._retired:
+                a.bus.close()
+            self.agents, self._retired = {}, []
         for uav in list(self.agents):
             self.stop_agent(uav)
         if self.bus is not None:
