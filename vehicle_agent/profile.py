@@ -6,6 +6,7 @@ TOML (`--scenario FILE`) or from the same document the ground station publishes 
 """
 from __future__ import annotations
 
+import math
 import tomllib
 
 from vehicle_agent.predict import UavProfile
@@ -16,6 +17,22 @@ class ProfileError(ValueError):
 
 
 def profile_from_dict(doc: dict, uav: int, source: str = "<scenario>") -> UavProfile:
+    """The profile, or ProfileError for any document that does not describe `uav` usably (never a traceback:
+    the document may come from the bus, see tests/security/test_fuzz_inputs.py)."""
+    try:
+        prof = _profile_from_dict(doc, uav, source)
+    except ProfileError:
+        raise
+    except (AttributeError, TypeError, ValueError, KeyError, IndexError) as e:
+        raise ProfileError(f"{source}: not a usable scenario for UAV {uav}: {e}") from None
+    nums = (*prof.origin, prof.cruise_speed, prof.max_accel, prof.detect, prof.handle, prof.assess,
+            prof.handover_time)
+    if not all(math.isfinite(x) for x in nums) or prof.cruise_speed <= 0 or prof.max_accel <= 0:
+        raise ProfileError(f"{source}: UAV {uav}: origin, speeds and times must be finite (speeds > 0)")
+    return prof
+
+
+def _profile_from_dict(doc: dict, uav: int, source: str) -> UavProfile:
     def need(d, k, where):
         if not isinstance(d, dict) or k not in d:
             raise ProfileError(f"{source}: {where}: missing '{k}'")
