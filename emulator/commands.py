@@ -18,6 +18,14 @@ ACCEPTED, DENIED, FAILED, UNSUPPORTED, TEMP_REJECTED = (M.MAV_RESULT_ACCEPTED, M
                                                           M.MAV_RESULT_FAILED, M.MAV_RESULT_UNSUPPORTED,
                                                           M.MAV_RESULT_TEMPORARILY_REJECTED)
 FORCE_MAGIC = 21196
+MAX_SPEED = 50.0          # m/s: speeds above are refused or clamped (GLOBAL_POSITION_INT carries int16 cm/s)
+MAX_ACCEL = 20.0          # m/s/s
+# parameters the flight obeys, and the range it accepts (in the parameter's own units)
+LIMITS = {"WPNAV_SPEED": (10.0, MAX_SPEED * 100), "SWRM_CRUISE": (0.1, MAX_SPEED),
+          "WPNAV_ACCEL": (10.0, MAX_ACCEL * 100), "SWRM_MAX_ACC": (0.1, MAX_ACCEL),
+          "WPNAV_SPEED_UP": (10.0, 1000.0), "WPNAV_SPEED_DN": (10.0, 1000.0), "LAND_SPEED": (10.0, 500.0),
+          "RTL_ALT": (0.0, 100_000.0), "RTL_SPEED": (0.0, MAX_SPEED * 100), "BATT_CAPACITY": (100.0, 1e6),
+          "PILOT_TKOFF_ALT": (0.0, 100_000.0)}
 # REQUEST_DATA_STREAM groups (ArduPilot's SRx_ streams) -> telemetry kinds
 STREAMS = {
     M.MAV_DATA_STREAM_EXTENDED_STATUS: ("SYS_STATUS", "GPS_RAW_INT", "MISSION_CURRENT"),
@@ -98,8 +106,8 @@ class Handlers:
             return FAILED
         alt = r.params[6] if math.isfinite(r.params[6]) and r.params[6] > 0 else v.param("PILOT_TKOFF_ALT") / 100.0
         here = v.fleet.pos[v.i]
-        v.fly([((float(here[0]), float(here[1]), v.home[2] + alt), v.climb_speed())])
-        return ACCEPTED
+        ok = v.fly([((float(here[0]), float(here[1]), v.home[2] + alt), v.climb_speed())])
+        return ACCEPTED if ok else DENIED
 
     def _mode_cmd(self, mode: int):
         why = self.v.set_mode(mode)
@@ -144,9 +152,8 @@ class Handlers:
                                  M.MAV_FRAME_GLOBAL_RELATIVE_ALT, r.is_int)
         if goal is None:
             return M.MAV_RESULT_DENIED
-        speed = r.params[0] if math.isfinite(r.params[0]) and r.params[0] > 0 else v.cruise
-        v.fly([(goal, speed)])
-        return ACCEPTED
+        speed = min(r.params[0], MAX_SPEED) if math.isfinite(r.params[0]) and r.params[0] > 0 else v.cruise
+        return ACCEPTED if v.fly([(goal, speed)]) else DENIED
 
     def home(self, r, now):
         return CommandReply(ACCEPTED, messages=(self.world.telemetry.home_position_msg(self.v.i),))
@@ -175,6 +182,8 @@ class Handlers:
         if mid not in KIND_OF_ID:
             return UNSUPPORTED if mid != M.MAVLINK_MSG_ID_HOME_POSITION else ACCEPTED
         k = KIND_OF_ID[mid]
+        if not math.isfinite(us) or us > 2**31 - 1:
+            return DENIED
         if us < 0:
             self.world.set_interval(self.v.i, k, 0.0)
         elif us == 0:
@@ -191,7 +200,7 @@ class Handlers:
         return CommandReply(ACCEPTED, messages=(M.MAVLink_message_interval_message(mid, int(sec * 1e6) if sec > 0 else -1),))
 
     def change_speed(self, r, now):
-        if not (math.isfinite(r.params[1]) and r.params[1] > 0):
+        if not (math.isfinite(r.params[1]) and 0 < r.params[1] <= MAX_SPEED):
             return DENIED
         v = self.v
         v.cruise = float(r.params[1])
@@ -227,9 +236,9 @@ class Handlers:
         if not self._guided_ok():
             v.outbox.append(M.MAVLink_mission_ack_message(*src, M.MAV_MISSION_ERROR, msg.mission_type))
             return
-        goal = v.item_position(item)
-        v.fly([(goal, v.cruise)])
-        v.outbox.append(M.MAVLink_mission_ack_message(*src, M.MAV_MISSION_ACCEPTED, msg.mission_type))
+        ok = v.fly([(v.item_position(item), v.cruise)])
+        v.outbox.append(M.MAVLink_mission_ack_message(*src, M.MAV_MISSION_ACCEPTED if ok else M.MAV_MISSION_ERROR,
+                                                      msg.mission_type))
 
     def target_global(self, msg):
         if self._guided_ok() and not msg.type_mask & 0b111:
@@ -281,7 +290,12 @@ class Handlers:
         if name not in v.params or not math.isfinite(msg.param_value):
             return
         typ = v.params[name][1]
-        val = float(msg.param_value) if typ == M.MAV_PARAM_TYPE_REAL32 else float(int(msg.param_value))
+        val = float(msg.param_value)
+        if name in LIMITS:
+            lo, hi = LIMITS[name]
+            val = min(max(val, lo), hi)          # out of range: clamped, and the PARAM_VALUE says so
+        if typ != M.MAV_PARAM_TYPE_REAL32:
+            val = float(max(-2**31, min(2**31 - 1, int(val))))
         v.params[name] = (val, typ)
         self._apply(name, val)
         v.outbox.append(self._value(name))

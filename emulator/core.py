@@ -215,7 +215,14 @@ class Emulation:
         pk = v.packer
         fr = self._frames[i]
         for m in out:
-            fr.append(m if isinstance(m, (bytes, bytearray)) else pk.msg(m))
+            if isinstance(m, (bytes, bytearray)):
+                fr.append(m)
+                continue
+            try:
+                fr.append(pk.msg(m))
+            except Exception:  # a field out of its wire range: drop that message, never the loop  # noqa: BLE001
+                self.stats["errors"] += 1
+                log.exception("vehicle %d: cannot pack %s", v.sysid, m.get_type())
 
     def take_output(self) -> list[tuple[int, bytes]]:
         """Datagrams to send, in vehicle order; a vehicle's frames are coalesced when batching."""

@@ -19,6 +19,8 @@ DO_JUMP, DO_CHANGE_SPEED = 177, 178
 USER_RANGE = range(31000, 31015)       # WAYPOINT_USER_1..5, SPATIAL_USER_1..5, USER_1..5
 KNOWN_NOOPS = {112, 113, 114, 115, 159, 176, 179, 181, 183, 189, 195, 197, 201, 203, 205, 206, 211, 214, 216}
 LAND_ALT_LOW = 10.0                    # m: below this, descend at LAND_SPEED (ArduCopter)
+MAX_RANGE = 100_000.0                  # m from the origin: farther goals are refused (keeps telemetry in range)
+MAX_ALT = 10_000.0                     # m above the origin
 
 
 class Vehicle:
@@ -103,11 +105,21 @@ class Vehicle:
         return (e, n, max(u, 0.0))
 
     # ---- flying: a list of legs, each rest to rest -------------------------------------------------
-    def fly(self, legs, done=None) -> None:
-        """Fly `legs` [(goal, vmax)] in turn, then call done(t)."""
+    @staticmethod
+    def valid_goal(goal) -> bool:
+        return (goal is not None and all(math.isfinite(c) for c in goal) and abs(goal[0]) <= MAX_RANGE
+                and abs(goal[1]) <= MAX_RANGE and 0.0 <= goal[2] <= MAX_ALT)
+
+    def fly(self, legs, done=None) -> bool:
+        """Fly `legs` [(goal, vmax)] in turn, then call done(t). False (and nothing changes) if a goal is unusable."""
+        legs = [(g, v) for g, v in legs]
+        if not all(self.valid_goal(g) and math.isfinite(v) and v > 0 for g, v in legs):
+            self.say("Target out of range: ignored", M.MAV_SEVERITY_WARNING)
+            return False
         self._gen += 1
-        self._legs, self._done = list(legs), done
+        self._legs, self._done = legs, done
         self._next_leg()
+        return True
 
     def _next_leg(self) -> None:
         if self._legs:
@@ -309,7 +321,8 @@ class Vehicle:
             arrived = self._after(item, hold if math.isfinite(hold) else 0.0)
             if c == NAV_LOITER_UNLIM:
                 arrived = lambda t: self._reached(item.seq)  # noqa: E731 - stays until told otherwise
-            self.fly([(goal or tuple(self.fleet.pos[self.i]), self.cruise)], arrived)
+            if not self.fly([(goal or tuple(float(c) for c in self.fleet.pos[self.i]), self.cruise)], arrived):
+                return item.seq + 1
             return None
         if c == NAV_TAKEOFF:
             here = self.fleet.pos[self.i]
@@ -319,7 +332,8 @@ class Vehicle:
                 self._reached(item.seq)
                 return item.seq + 1
             arrived = self._after(item, 0.0)
-            self.fly([((float(here[0]), float(here[1]), alt), self.climb_speed())], arrived)
+            if not self.fly([((float(here[0]), float(here[1]), alt), self.climb_speed())], arrived):
+                return item.seq + 1
             return None
         if c == NAV_LAND:
             goal = self.item_position(item, keep_alt=True)
@@ -328,7 +342,8 @@ class Vehicle:
                 else [(goal, self.cruise)]
             e, n = (goal[0], goal[1]) if goal else (float(here[0]), float(here[1]))
             legs += self.descent_legs(e, n, float(here[2]))
-            self.fly(legs, lambda t: self._touchdown(t, lambda t2: (self._reached(item.seq), self._mission_done())))
+            if not self.fly(legs, lambda t: self._touchdown(t, lambda t2: (self._reached(item.seq), self._mission_done()))):
+                return item.seq + 1
             self.landing = True
             return None
         if c == NAV_RTL:
