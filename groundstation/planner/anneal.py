@@ -29,6 +29,10 @@ FEASIBLE_TARGET = 0.4
 ADAPT_EVERY = 200
 
 
+def _insert(seq: list[int], q: int, k: int) -> list[int]:
+    return seq[:q] + [k] + seq[q:]
+
+
 @dataclass
 class Result:
     routes: list[list[int]]
@@ -42,6 +46,7 @@ class Annealer:
     def __init__(self, inst: Instance, objective: str, alpha: float = 1.0, beta: float = 0.1,
                  gamma: float = 0.5, seed: int = 0):
         self.inst, self.objective = inst, objective
+        self.n = inst.n
         self.alpha, self.beta, self.gamma = alpha, beta, gamma
         self.rng = random.Random(seed)
         self.with_flex = objective == "flexibility" or (objective == "weighted" and gamma > 0)
@@ -103,61 +108,101 @@ class Annealer:
         return m, self.routes[m].index(k)
 
     def _propose(self):
-        """Return (changes: [(m, newseq)], wait_change or None)."""
-        rng, n, M = self.rng, self.inst.n, self.inst.m
+        """Return (build, dd, wait_change): build() -> [(m, newseq)]; dd = (the O(1) change in flight
+        distance, route, route) when cheap to know (else None), so most rejected moves never build
+        a list."""
+        rng, n, M = self.rng, self.n, self.inst.m
         k = rng.randrange(n)
         r1, p1 = self._locate(k)
         a = self.routes[r1]
-        x = rng.random()
-        if self.use_waits and x < 0.15:
+        if self.use_waits and rng.random() < 0.15:
             w = self.waits[k]
             nw = 0.0 if rng.random() < 0.25 else max(0.0, w + rng.gauss(0.0, self.wscale))
-            return [(r1, a)], (k, nw)
+            return (lambda: [(r1, a)]), None, (k, nw)
         if rng.random() < 0.85 and self.neigh[k]:
             k2 = rng.choice(self.neigh[k])
         else:
             k2 = rng.randrange(n)
         y = rng.random()
+        d = self.dr
+        cheap = not self.inst.returns
         if k2 == k or y < 0.04:             # relocate to a random place (reaches empty routes)
             r2 = rng.randrange(M)
-            a2 = a[:p1] + a[p1 + 1:]
             if r2 == r1:
-                q = rng.randrange(len(a2) + 1)
-                return [(r1, a2[:q] + [k] + a2[q:])], None
+                q = rng.randrange(len(a))
+                return (lambda: [(r1, _insert(a[:p1] + a[p1 + 1:], q, k))]), None, None
             b = self.routes[r2]
             q = rng.randrange(len(b) + 1)
-            return [(r1, a2), (r2, b[:q] + [k] + b[q:])], None
+            dd = (self._dd_relocate(a, r1, p1, b, r2, q, k), r1, r2) if cheap else None
+            return (lambda: [(r1, a[:p1] + a[p1 + 1:]), (r2, _insert(b, q, k))]), dd, None
         r2, p2 = self._locate(k2)
         b = self.routes[r2]
         if y < 0.40:                         # relocate k next to k2
             after = rng.random() < 0.5
             if r1 == r2:
-                a2 = a[:p1] + a[p1 + 1:]
-                q = a2.index(k2) + (1 if after else 0)
-                return [(r1, a2[:q] + [k] + a2[q:])], None
-            q = p2 + (1 if after else 0)
-            return [(r1, a[:p1] + a[p1 + 1:]), (r2, b[:q] + [k] + b[q:])], None
+                def build():
+                    a2 = a[:p1] + a[p1 + 1:]
+                    return [(r1, _insert(a2, a2.index(k2) + after, k))]
+                return build, None, None
+            q = p2 + after
+            dd = (self._dd_relocate(a, r1, p1, b, r2, q, k), r1, r2) if cheap else None
+            return (lambda: [(r1, a[:p1] + a[p1 + 1:]), (r2, _insert(b, q, k))]), dd, None
         if y < 0.60:                         # swap
             if r1 == r2:
-                s = a[:]
-                s[p1], s[p2] = s[p2], s[p1]
-                return [(r1, s)], None
-            s1, s2 = a[:], b[:]
-            s1[p1], s2[p2] = k2, k
-            return [(r1, s1), (r2, s2)], None
+                def build():
+                    s = a[:]
+                    s[p1], s[p2] = s[p2], s[p1]
+                    return [(r1, s)]
+                return build, None, None
+
+            def build():
+                s1, s2 = a[:], b[:]
+                s1[p1], s2[p2] = k2, k
+                return [(r1, s1), (r2, s2)]
+            dd = None
+            if cheap:
+                pa, na = (a[p1 - 1] if p1 else n + r1), (a[p1 + 1] if p1 + 1 < len(a) else -1)
+                pb, nb = (b[p2 - 1] if p2 else n + r2), (b[p2 + 1] if p2 + 1 < len(b) else -1)
+                dd = d[pa][k2] - d[pa][k] + d[pb][k] - d[pb][k2]
+                if na >= 0:
+                    dd += d[k2][na] - d[k][na]
+                if nb >= 0:
+                    dd += d[k][nb] - d[k2][nb]
+                dd = (dd, r1, r2)
+            return build, dd, None
         if r1 == r2:                         # 2-opt: make k2 follow k by reversing the segment between
             i, j = (p1, p2) if p1 < p2 else (p2, p1)
             if rng.random() < 0.5:
-                s = a[:i + 1] + a[i + 1:j + 1][::-1] + a[j + 1:]
-            else:
-                s = a[:i] + a[i:j][::-1] + a[j:]
-            return [(r1, s)], None
+                return (lambda: [(r1, a[:i + 1] + a[i + 1:j + 1][::-1] + a[j + 1:])]), None, None
+            return (lambda: [(r1, a[:i] + a[i:j][::-1] + a[j:])]), None, None
         if y < 0.80:                         # 2-opt*: k then k2's tail; k2's head then k's tail
-            return [(r1, a[:p1 + 1] + b[p2:]), (r2, b[:p2] + a[p1 + 1:])], None
+            dd = None
+            if cheap:
+                na = a[p1 + 1] if p1 + 1 < len(a) else -1
+                pb = b[p2 - 1] if p2 else n + r2
+                dd = d[k][k2] - d[pb][k2]
+                if na >= 0:
+                    dd += d[pb][na] - d[k][na]
+                dd = (dd, r1, r2)
+            return (lambda: [(r1, a[:p1 + 1] + b[p2:]), (r2, b[:p2] + a[p1 + 1:])]), dd, None
         l1, l2 = rng.randint(0, 3), rng.randint(1, 3)   # cross-exchange of short segments
-        s1 = a[:p1] + b[p2:p2 + l2] + a[p1 + l1:]
-        s2 = b[:p2] + a[p1:p1 + l1] + b[p2 + l2:]
-        return [(r1, s1), (r2, s2)], None
+        return (lambda: [(r1, a[:p1] + b[p2:p2 + l2] + a[p1 + l1:]),
+                         (r2, b[:p2] + a[p1:p1 + l1] + b[p2 + l2:])]), None, None
+
+    def _dd_relocate(self, a, r1, p1, b, r2, q, k) -> float:
+        """Distance change of moving k from a[p1] (route r1) to before b[q] (route r2 != r1)."""
+        d, n = self.dr, self.n
+        pa = a[p1 - 1] if p1 else n + r1
+        dd = -d[pa][k]
+        if p1 + 1 < len(a):
+            na = a[p1 + 1]
+            dd += d[pa][na] - d[k][na]
+        pb = b[q - 1] if q else n + r2
+        dd += d[pb][k]
+        if q < len(b):
+            nb = b[q]
+            dd += d[k][nb] - d[pb][nb]
+        return dd
 
     # -- main loop ----------------------------------------------------------------------------
     def run(self, init: list[list[int]], waits: np.ndarray | None = None, time_limit: float | None = 2.0,
@@ -186,7 +231,8 @@ class Annealer:
         # calibrate the temperature on a sample of worsening moves
         ups = []
         for _ in range(60):
-            ch, wc = self._propose()
+            build, _, wc = self._propose()
+            ch = build()
             c2 = self._trial(ch, wc, st, D, T, F, Esum)[0]
             if c2 > cur:
                 ups.append(c2 - cur)
@@ -235,14 +281,18 @@ class Annealer:
                     elif frac_ok > FEASIBLE_TARGET + 0.1:
                         self.lam = max(self.lam / 1.3, self.lam0 * 1e-2)
                     cur = self._cost(D, max(x[1] for x in st), T, F, Esum)
-                ch, wc = self._propose()
+                build, dd, wc = self._propose()
                 it += 1
                 r_it += 1
                 u = self.rng.random()
                 thr = -temp * math.log(u) if u > 0.0 else math.inf    # accept iff delta <= thr
-                if self.prefilter:
-                    # lateness only adds cost: if the touched routes are on time now, the distance
-                    # change alone bounds the cost change from below
+                if self.prefilter and dd is not None and dd[0] > thr and st[dd[1]][2] <= 0.0 \
+                        and st[dd[2]][2] <= 0.0:
+                    # lateness only adds cost: on time now, the distance change bounds the cost change
+                    n_ok += 1
+                    continue
+                ch = build()
+                if self.prefilter and dd is None:
                     lb, exact = 0.0, True
                     for m, seq in ch:
                         if st[m][2] > 0.0:

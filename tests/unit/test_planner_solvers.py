@@ -117,3 +117,21 @@ def test_weighted_is_the_papers_cost():
 def test_milp_refuses_large_instances():
     with pytest.raises(ValueError, match="small instances"):
         solve(build(load("missions/stress.toml")), solver="milp")
+
+
+def test_annealer_distance_deltas_match_rebuilt_routes():
+    from groundstation.planner.anneal import Annealer
+    from groundstation.planner.listsched import earliest_finish
+    inst = build(load("missions/demo.toml"))
+    ann = Annealer(inst, "distance", seed=5)
+    ann.run(earliest_finish(inst), max_iter=10)          # sets up state
+    checked = 0
+    for _ in range(3000):
+        build_, dd, _ = ann._propose()
+        if dd is None:
+            continue
+        ch = build_()
+        real = sum(ann._dist(m, seq) - ann._dist(m, ann.routes[m]) for m, seq in ch)
+        assert dd[0] == pytest.approx(real, abs=1e-6)
+        checked += 1
+    assert checked > 500
