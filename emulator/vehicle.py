@@ -266,8 +266,11 @@ class Vehicle:
                 self._mission_done()
                 return
             self.seq = seq
+            changed = seq != self.mission.current or self.mission_state != M.MISSION_STATE_ACTIVE
             self.mission.set_current(seq)
             self.mission_state = M.MISSION_STATE_ACTIVE
+            if changed:                           # ArduPilot announces a new current item at once
+                self.outbox.append(self.mission_current_msg())
             item = items[seq]
             nxt = self._start_item(item)
             if nxt is None:
