@@ -105,3 +105,23 @@ def test_do_change_speed_and_jump():
     assert [m.seq for m in h.of(0, "MISSION_ITEM_REACHED")] == [1, 2, 3, 4, 5, 3, 4, 5]
     assert max(math.hypot(*m_[:2]) for m_ in [h.emu.fleet.vel[0]]) <= 12.0
     assert abs(h.emu.state(0)["distance"] - (10 + 800)) < 1.0
+
+
+def test_planned_path_around_an_obstacle_is_flown_unblocked_in_the_planned_time():
+    box = ((40.0, -10.0, 0.0), (60.0, 10.0, 60.0))
+    path = flightmodel.shortest_path((0.0, 0.0, 20.0), (100.0, 0.0, 20.0), [box])
+    assert len(path) > 2                                                  # it does go around
+    h = Harness(EmulatorConfig(vehicles=(VehicleSpec(1, cruise_speed=8.0, max_accel=2.0),), origin=ORIGIN,
+                               obstacles=(Box(*box),)))
+    items = [waypoint(0, 0, 0, 0, ORIGIN), MissionItem(1, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, 22, z=20.0)]
+    for p in path[1:]:
+        items.append(waypoint(len(items), p[0], p[1], p[2], ORIGIN))
+    items.append(MissionItem(len(items), M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_CMD_NAV_LOITER_UNLIM))
+    h.upload(0, items)
+    h.command(0, M.MAV_CMD_DO_SET_MODE, 1, 3)
+    h.command(0, M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    h.run_until(lambda: any(m.seq == len(items) - 2 for m in h.of(0, "MISSION_ITEM_REACHED")), 200)
+    t = {m.seq: t for t, m in h.timed(0, "MISSION_ITEM_REACHED")}
+    flown = t[len(items) - 2] - t[1]
+    assert not h.emu.state(0)["blocked"]
+    assert abs(flown - flightmodel.path_time(path, 8.0, 2.0)) <= len(path) * DT
