@@ -158,7 +158,7 @@ class Emulator:
 
     def _flush(self) -> None:
         out = self.emu.take_output()
-        if out:
+        if out and self.net.socks:          # not started: nobody to send to
             self.net.send(out)
 
     def _run(self) -> None:
