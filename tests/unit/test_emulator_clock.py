@@ -37,7 +37,7 @@ def test_lockstep_clock_has_no_deadline_and_step_drives_time_without_a_thread():
     emu = Emulator(EmulatorConfig(vehicles=grid(2), base_ports=(0,)), clock=LockstepClock())
     assert emu.step(10) == pytest.approx(0.5)
     assert emu.advance(1.0) == pytest.approx(1.5)
-    assert emu.run_until(lambda e: e.sim_time >= 3.0, max_sim_s=10)
+    assert emu.run_until(lambda e: e.sim_time >= 3.0 - 1e-9, max_sim_s=10, chunk=1)
     assert emu.state(2)["t"] == pytest.approx(3.0)
     with pytest.raises(KeyError):
         emu.state(9)
