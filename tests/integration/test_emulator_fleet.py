@@ -115,7 +115,7 @@ class RawGcs:
         end = time.monotonic() + timeout
         got = []
         while time.monotonic() < end:
-            got += self.recv_all(0.05)
+            got += self.recv_all(0.05, cap=0.2)
             hits = [m for m in got if m.get_type() == kind]
             if hits:
                 return hits, got
@@ -217,4 +217,27 @@ def test_signed_vehicle_accepts_only_packets_signed_with_its_key():
     finally:
         plain.close()
         signed.close()
+        emu.stop()
+
+
+def test_every_recent_peer_is_served_and_silent_ones_expire():
+    cfg = EmulatorConfig(vehicles=grid(1), origin=ORIGIN, base_ports=(0,), peer_timeout=1.0)
+    emu = Emulator(cfg, clock=RealClock(speed=10.0)).start()
+    a, b = RawGcs(emu.address(1)), RawGcs(emu.address(1))
+    try:
+        for g in (a, b):
+            g.send(M.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3))
+        for g in (a, b):
+            g.wait("HEARTBEAT")
+        end = time.monotonic() + 3.0
+        while time.monotonic() < end:                  # only b keeps talking
+            b.send(M.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3))
+            a.recv_all(0.05, cap=0.2)
+            b.recv_all(0.05, cap=0.2)
+        assert not [m for m in a.recv_all(0.3) if m.get_type() == "HEARTBEAT"]
+        b.send(M.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3))
+        b.wait("HEARTBEAT")
+    finally:
+        a.close()
+        b.close()
         emu.stop()
