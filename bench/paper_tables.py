@@ -26,7 +26,7 @@ NAMES = ["sn1", "sn2", "sn3", "sn4", "sn5"]
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--iters", type=int, default=100_000, help="annealer moves per run (default 100000)")
+    ap.add_argument("--iters", type=int, default=200_000, help="annealer moves per run (default 200000)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--milp-flex", type=float, default=0.0, metavar="S",
                     help="also run the compact MILP for flexibility with this time limit")
