@@ -30,7 +30,7 @@ DEFAULT_GAMMA = 0.5    # weighted cost: 1 s of flexibility is worth 0.5 s of lat
 
 def default_budget(n_targets: int) -> float:
     """Seconds the anytime solvers get when the caller gives no --time-limit."""
-    return float(min(25.0, max(1.5, 1.0 + 0.025 * n_targets)))
+    return float(min(20.0, max(1.5, 1.0 + 0.02 * n_targets)))
 
 
 def plan(scenario: Scenario, objective: str = "time", solver: str = "sa", seed: int = 0,
