@@ -166,52 +166,50 @@ class Telemetry:
 
     def _battery_status(self, idx, ms):
         f = self.fleet
-        out = []
-        for i in idx:
-            mv = int(f.voltage()[i] * 1000.0)
-            cells = [mv // 4] * 4 + [65535] * 6
-            m = M.MAVLink_battery_status_message(0, M.MAV_BATTERY_FUNCTION_ALL, M.MAV_BATTERY_TYPE_LIPO, 2500,
-                                                 cells, int(f.amps[i] * 100), int(f.used_mah[i]), -1,
-                                                 int(f.battery_fraction()[i] * 100))
-            out.append(self.vehicles[i].packer.msg(m))
-        return out
+        mv = np.rint(f.voltage()[idx] * 1000.0).astype(np.int64).tolist()
+        ca = np.rint(f.amps[idx] * 100.0).astype(np.int64).tolist()
+        used = np.rint(f.used_mah[idx]).astype(np.int64).tolist()
+        pct = np.rint(f.battery_fraction()[idx] * 100.0).astype(np.int64).tolist()
+        vs = self.vehicles
+        return [vs[i].packer.msg(M.MAVLink_battery_status_message(
+                    0, M.MAV_BATTERY_FUNCTION_ALL, M.MAV_BATTERY_TYPE_LIPO, 2500, [v // 4] * 4 + [65535] * 6, c, u, -1, p))
+                for i, v, c, u, p in zip(idx, mv, ca, used, pct)]
 
     def _local_position_ned(self, idx, ms):
         f = self.fleet
-        out = []
-        for i in idx:
-            d = f.pos[i] - self.homes[i]
-            v = f.vel[i]
-            m = M.MAVLink_local_position_ned_message(ms, float(d[1]), float(d[0]), float(-d[2]),
-                                                     float(v[1]), float(v[0]), float(-v[2]))
-            out.append(self.vehicles[i].packer.msg(m))
-        return out
+        d = (f.pos[idx] - self.homes[idx]).tolist()
+        vel = f.vel[idx].tolist()
+        vs = self.vehicles
+        return [vs[i].packer.msg(M.MAVLink_local_position_ned_message(ms, p[1], p[0], -p[2], v[1], v[0], -v[2]))
+                for i, p, v in zip(idx, d, vel)]
+
+    def _ground(self, idx):
+        f = self.fleet
+        v = f.vel[idx]
+        gs = np.hypot(v[:, 0], v[:, 1])
+        hdg = np.degrees(f.yaw[idx]) % 360.0
+        return gs, hdg, v[:, 2]
 
     def _gps_raw_int(self, idx, ms):
         f = self.fleet
         lat, lon = self.latlon_e7(f.pos[idx])
-        out = []
-        for k, i in enumerate(idx):
-            v = f.vel[i]
-            gs = math.hypot(v[0], v[1])
-            cog = int(math.degrees(f.yaw[i]) % 360.0 * 100) % 36000
-            m = M.MAVLink_gps_raw_int_message(ms * 1000, M.GPS_FIX_TYPE_3D_FIX, int(lat[k]), int(lon[k]),
-                                              int((self.alt0 + f.pos[i, 2]) * 1000), 80, 120, int(gs * 100),
-                                              cog, 14)
-            out.append(self.vehicles[i].packer.msg(m))
-        return out
+        alt = np.rint((self.alt0 + f.pos[idx, 2]) * 1000.0).astype(np.int64).tolist()
+        gs, hdg, _ = self._ground(idx)
+        vel = np.rint(gs * 100.0).astype(np.int64).tolist()
+        cog = (np.rint(hdg * 100.0).astype(np.int64) % 36000).tolist()
+        vs = self.vehicles
+        return [vs[i].packer.msg(M.MAVLink_gps_raw_int_message(ms * 1000, M.GPS_FIX_TYPE_3D_FIX, la, lo, a, 80, 120,
+                                                                 sp, c, 14))
+                for i, la, lo, a, sp, c in zip(idx, lat.tolist(), lon.tolist(), alt, vel, cog)]
 
     def _vfr_hud(self, idx, ms):
         f = self.fleet
-        out = []
-        for i in idx:
-            v = f.vel[i]
-            gs = math.hypot(v[0], v[1])
-            thr = 50 if f.pos[i, 2] > 0.05 else 0
-            m = M.MAVLink_vfr_hud_message(gs, gs, int(math.degrees(f.yaw[i]) % 360.0), thr,
-                                          float(self.alt0 + f.pos[i, 2]), float(v[2]))
-            out.append(self.vehicles[i].packer.msg(m))
-        return out
+        gs, hdg, climb = self._ground(idx)
+        air = (f.pos[idx, 2] > 0.05).tolist()
+        alt = (self.alt0 + f.pos[idx, 2]).tolist()
+        vs = self.vehicles
+        return [vs[i].packer.msg(M.MAVLink_vfr_hud_message(g, g, int(h), 50 if a else 0, al, c))
+                for i, g, h, a, al, c in zip(idx, gs.tolist(), hdg.tolist(), air, alt, climb.tolist())]
 
     def _extended_sys_state(self, idx, ms):
         out = []
