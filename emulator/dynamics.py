@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from swarmlink.flightmodel import segments_blocked
+
 G = 9.80665
 HOVER_AMPS = 12.0          # current drawn in a hover; rises with speed
 IDLE_AMPS = 0.6            # armed on the ground
@@ -58,12 +60,21 @@ class Fleet:
     def voltage(self) -> np.ndarray:
         return CELLS * (3.5 + 0.7 * self.battery_fraction()) - 0.01 * self.amps
 
-    def inside_obstacle(self, p: np.ndarray) -> np.ndarray:
-        """For points (k, 3): which lie inside (or on) any box."""
+    def inside_obstacle(self, p: np.ndarray, strict: bool = False) -> np.ndarray:
+        """For points (k, 3): which lie inside any box (on its faces too, unless strict)."""
         if self.box_min is None:
             return np.zeros(len(p), bool)
         q = p[:, None, :]
+        if strict:
+            return np.any(np.all((q > self.box_min) & (q < self.box_max), axis=2), axis=1)
         return np.any(np.all((q >= self.box_min) & (q <= self.box_max), axis=2), axis=1)
+
+    def blocked_moves(self, p: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """Which straight moves p -> q enter a box's interior (checked as segments: no tunnelling through
+        thin boxes). A vehicle already inside (e.g. a home in a box) may fly out."""
+        if self.box_min is None:
+            return np.zeros(len(p), bool)
+        return segments_blocked(p, q, self.box_min, self.box_max) & ~self.inside_obstacle(p, strict=True)
 
     # -- commands --------------------------------------------------------------------------
     def go(self, i: int, goal, vmax: float | None = None) -> None:
@@ -111,7 +122,7 @@ class Fleet:
             newpos = np.where(arrive[:, None], self.goal[idx], pos + step)
             newpos[:, 2] = np.maximum(newpos[:, 2], 0.0)
             vnew[arrive] = 0.0
-            hit = self.inside_obstacle(newpos) & ~self.inside_obstacle(pos)
+            hit = self.blocked_moves(pos, newpos)
             if hit.any():
                 newpos[hit] = pos[hit]
                 vnew[hit] = 0.0

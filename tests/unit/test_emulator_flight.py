@@ -88,7 +88,7 @@ def test_obstacle_stops_the_vehicle_and_says_so():
     h.command(0, M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
     h.run(60)
     st = h.emu.state(0)
-    assert st["blocked"] and 38.0 < st["position"][0] < 40.0 and st["velocity"] == (0.0, 0.0, 0.0)
+    assert st["blocked"] and 38.0 < st["position"][0] <= 40.0 + 1e-6 and st["velocity"] == (0.0, 0.0, 0.0)
     assert sum("Obstacle" in s for s in h.texts(0)) == 1
 
 
@@ -125,3 +125,14 @@ def test_planned_path_around_an_obstacle_is_flown_unblocked_in_the_planned_time(
     flown = t[len(items) - 2] - t[1]
     assert not h.emu.state(0)["blocked"]
     assert abs(flown - flightmodel.path_time(path, 8.0, 2.0)) <= len(path) * DT
+
+
+def test_a_thin_wall_cannot_be_tunnelled_through():
+    f = Fleet(np.array([[0.0, 0.0, 10.0]]), [50.0], [20.0], [5000],
+              obstacles=[((30.0, -50.0, 0.0), (30.2, 50.0, 100.0))])
+    f.go(0, (100.0, 0.0, 10.0))
+    blocked = []
+    for _ in range(400):
+        _, b = f.step(DT)
+        blocked += b.tolist()
+    assert blocked == [0] and f.pos[0, 0] <= 30.0 and f.blocked[0]
