@@ -15,6 +15,7 @@ rebuilds the FSM from the coming visits and their epochs (slack metadata version
 from __future__ import annotations
 
 import logging
+import math
 import threading
 import time
 import uuid
@@ -44,7 +45,8 @@ class VehicleAgent:
     def __init__(self, profile: predict.UavProfile | None, mavlink_address: str | Connection, bus: Bus, *,
                  collab: bool = True, config: Config | None = None, mission_start: float | None = None,
                  autopilot_compid: int = 1, publish_period: float = 0.5, poll_wait: float = 0.005,
-                 uav: int | None = None, mission: str | None = None, wall=time.monotonic):
+                 uav: int | None = None, mission: str | None = None, pessimism: float = 1.0,
+                 wall=time.monotonic):
         """profile None: wait for the ground station's plan message to carry the scenario
         (`plan["scenario"]`, the scenario file as a dict); then `uav` and `mission` are required."""
         if profile is None and (uav is None or mission is None):
@@ -60,6 +62,8 @@ class VehicleAgent:
         self.mission_start = mission_start
         self.publish_period = publish_period
         self.poll_wait = poll_wait             # wall s one step waits for MAVLink (bus latency bound)
+        self.pessimism = pessimism             # see predict.forecast: unexplained delays last as long again
+        self._stalled_since: float | None = None
         self.autopilot = (self.uav, autopilot_compid)
         self.link_ok = False                   # autopilot heard within Link.lost_after
         keys = [(k, COLLAB_TYPES) for k in bus_keys.collab_broadcast(self.mission)] + [
@@ -174,6 +178,7 @@ class VehicleAgent:
                 o = self.p.origin
                 e, n, _ = geodetic_to_enu(msg.lat / 1e7, msg.lon / 1e7, o[2], *o)
                 self.position = (e, n, msg.relative_alt / 1000.0)
+            self._watch_stall(math.sqrt(msg.vx ** 2 + msg.vy ** 2 + msg.vz ** 2) / 100.0)
         elif t == "SYSTEM_TIME" and msg.time_boot_ms:
             if self.sim_s is None or msg.time_boot_ms / 1000.0 > self.sim_s:
                 self.sim_s, self._sim_wall = msg.time_boot_ms / 1000.0, self.wall()
@@ -269,9 +274,21 @@ class VehicleAgent:
         self._finished = {v.target for v in sched.visits if v.waypoint_seq < seq}
         log.info("agent %s: mission of %d items, %d targets to do", self.uav, len(items), len(owned))
 
+    def _watch_stall(self, speed: float) -> None:
+        """Stuck while it should be flying to a target (e.g. avoiding something): time it."""
+        now = self.mission_time()
+        v = self.schedule.at_seq(self.seq) if self.schedule is not None and now is not None else None
+        flying = v is not None and self.hold_since is None and self.seq <= v.waypoint_seq
+        if flying and speed < 0.3:
+            if self._stalled_since is None:
+                self._stalled_since = now
+        else:
+            self._stalled_since = None
+
     def _progress(self, now: float) -> predict.Progress:
+        stall = 0.0 if self._stalled_since is None else max(0.0, now - self._stalled_since - 1.0)
         return predict.Progress(now=now, position=self.position or self.schedule.start, seq=max(self.seq, 0),
-                                hold_since=self.hold_since)
+                                hold_since=self.hold_since, stall=stall, pessimism=self.pessimism)
 
     def _holding(self) -> bool:
         return self.hold_since is not None

@@ -57,7 +57,8 @@ class Config:
     peer_dead_after: float = 5.0  # s without claims from the owner of a handed-over target
     max_rounds: int = 3           # request rounds per target before the policy applies
     retry_after: float = 5.0      # s after "continue late" before asking again while still at risk (0: never)
-    risk_margin: float = 0.0      # s added to a planned target's deadline for "at risk" (< 0: ask early);
+    risk_margin: float = -5.0     # s added to a planned target's deadline for "at risk" (< 0: ask early,
+                                  # a margin for prediction error; helpers keep their own deadlines by it too);
                                   # work taken over from a peer is at risk only past its deadline
     policy: str = "continue"      # with no help: continue (late) | skip (leave it, report)
     collaborate: bool = True      # False (--no-collab): never ask for help

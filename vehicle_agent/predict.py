@@ -53,6 +53,8 @@ class Progress:
     position: Vec3
     seq: int                        # MISSION_CURRENT
     hold_since: float | None = None  # when it reached the target waypoint it holds at (current visit)
+    stall: float = 0.0               # s it has been stuck so far while it should fly (no progress)
+    pessimism: float = 1.0           # an unexplained delay is expected to last `pessimism` x as long again
 
 
 def flight(p: UavProfile, a: Sequence[float], b: Sequence[float]) -> tuple[float, tuple[Vec3, ...]]:
@@ -67,12 +69,17 @@ def coming(s: MissionSchedule, seq: int) -> list[MissionVisit]:
 
 
 def forecast(p: UavProfile, s: MissionSchedule, pr: Progress) -> list[tuple[int, float, int]]:
-    """(target, predicted end, activities done) for every coming visit, in order."""
+    """(target, predicted end, activities done) for every coming visit, in order.
+
+    A delay nobody explains (held at a target beyond its work time, or stuck while it should fly)
+    is assumed to go on for `pr.pessimism` times as long as it has lasted: a UAV held 20 s predicts
+    20 s more, so it asks for help while a helper can still make the deadline."""
     out = []
-    t, pos = pr.now, pr.position
+    t, pos = pr.now + pr.pessimism * pr.stall, pr.position
     for v in coming(s, pr.seq):
         if v.first_seq <= pr.seq <= v.waypoint_seq and pr.hold_since is not None and pr.seq == v.waypoint_seq:
-            end = max(pr.hold_since + v.hold, pr.now)      # held longer than planned: at least now
+            over = max(0.0, pr.now - pr.hold_since - v.hold)          # held longer than its work takes
+            end = pr.hold_since + v.hold if over == 0 else pr.now + pr.pessimism * over
             out.append((v.target, end, p.done_mask(v.meta.activities, pr.now - pr.hold_since)))
         else:
             if v.first_seq <= pr.seq:          # en route: the rest of its path from here

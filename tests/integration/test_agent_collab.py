@@ -86,7 +86,7 @@ duration = 50.0
 """
 ROUTES = [[1, 2], [3], [4]]          # target ids per UAV, in order
 SPEED = 12.0                         # sim seconds per wall second
-FSM = Config(risk_margin=-15.0)      # ask for help once the predicted slack drops below 15 s
+FSM = Config()                       # defaults: ask for help once the predicted slack drops below 5 s
 
 
 def emulator_config(s: sc.Scenario) -> EmulatorConfig:

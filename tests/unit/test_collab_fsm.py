@@ -67,7 +67,7 @@ def test_event_not_allowed_raises():
 
 def test_on_time_forecast_stays_normal():
     fsm = requester()
-    assert fsm.handle(Forecast(((7, 99.0, 0),)), 1.0) == []
+    assert fsm.handle(Forecast(((7, 94.0, 0),)), 1.0) == []         # within the default 5 s margin
     assert fsm.state is State.NORMAL
 
 

@@ -39,7 +39,15 @@ def test_forecast_while_holding_knows_what_is_done_and_never_ends_in_the_past():
     (t, end, done), _ = forecast(P, S, pr)
     assert (t, end, done) == (1, 30.0, DETECT)                 # 5 s into the hold: detect (3 s) done
     pr = Progress(now=50.0, position=v1.position, seq=v1.waypoint_seq, hold_since=20.0)
-    assert forecast(P, S, pr)[0][1] == 50.0                    # held beyond plan: at least now
+    assert forecast(P, S, pr)[0][1] == 70.0                    # held 20 s beyond plan: 20 s more expected
+    pr = Progress(now=50.0, position=v1.position, seq=v1.waypoint_seq, hold_since=20.0, pessimism=0.0)
+    assert forecast(P, S, pr)[0][1] == 50.0                    # optimistic: it may leave any moment
+
+
+def test_forecast_counts_a_stall_in_flight():
+    base = forecast(P, S, Progress(now=10.0, position=(0.0, 0.0, 30.0), seq=2))
+    stuck = forecast(P, S, Progress(now=10.0, position=(0.0, 0.0, 30.0), seq=2, stall=8.0))
+    assert [b - a for (_, a, _), (_, b, _) in zip(base, stuck)] == pytest.approx([8.0, 8.0])
 
 
 def test_done_mask_of_partial_visits():
