@@ -7,7 +7,7 @@ Units: metres in a local east-north-up frame around `origin`, seconds, metres pe
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 Vec3 = tuple[float, float, float]
 
@@ -103,7 +103,6 @@ class EmulatorConfig:
     peer_timeout: float = 30.0                      # wall s a silent peer keeps receiving telemetry
     batch: bool = True                              # coalesce one vehicle's messages of a tick into one datagram
     signing_key: bytes | None = None
-    extra: dict = field(default_factory=dict, compare=False)
 
     def validate(self) -> "EmulatorConfig":
         if not self.vehicles:
