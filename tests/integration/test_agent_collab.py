@@ -111,8 +111,8 @@ def profile(s: sc.Scenario, uid: int) -> UavProfile:
 
 
 def fly(collab: bool, bus_loss: float = 0.0, sim_limit: float = 160.0, restart_helper: bool = False,
-        pooled: bool = False) -> dict:
-    s = sc.loads(SCENARIO)
+        pooled: bool = False, extra: str = "") -> dict:
+    s = sc.loads(SCENARIO + extra)
     inst = build(s)
     idx = {t: i for i, t in enumerate(inst.target_ids)}
     plan = evaluate(inst, [[idx[t] for t in r] for r in ROUTES], solver="fixed")
@@ -224,3 +224,18 @@ def test_helper_agent_restart_after_handover(runs):
     assert r["done_count"][2] == 1                               # done once, by the helper
     assert r["holder"][2] == r["restarted"] and r["done"][2].epoch >= 1
     assert r["late"] == [], r
+
+
+def test_helper_vehicle_failing_after_handover_does_not_lose_the_target(runs):
+    # UAV 2's autopilot dies (emulator "failure", from its arming) after it took target 2 over: its
+    # agent goes silent, UAV 1 takes target 2 back after peer_dead_after and it is still done, once.
+    r = fly(collab=True, sim_limit=200.0, extra='''
+[[disturbance]]
+uav = 2
+at = 52.0
+kind = "failure"
+''')
+    assert r["helper"] == 2
+    assert 2 in r["done"] and r["done_count"][2] == 1, r
+    assert r["holder"][2] != 2
+    assert any(t.event == "reclaim" and t.target == 2 for t in r["transitions"]), r["transitions"]
