@@ -25,6 +25,7 @@ import time
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
+from groundstation.fleet_edits import MissionEdits
 from groundstation.fleet_events import CollabEvents
 from groundstation.fleet_link import MODE, FleetIO, VehicleLink
 from groundstation.fleet_track import Tracker
@@ -66,6 +67,7 @@ class Vehicle:
     pending: Any = None                # schedule waiting to be uploaded (after its current hold)
     op: Any = None                     # running MissionClient operation
     op_kind: str = ""
+    op_items: list = field(default_factory=list)
     next_try: float = 0.0
     agent_state: str = ""
     slack: float | None = None
@@ -76,7 +78,7 @@ class Vehicle:
         return None if s is None or self.start_sim is None else s - self.start_sim
 
 
-class Fleet:
+class Fleet(MissionEdits):
     def __init__(self, scenario: Scenario, plan, addresses: dict[int, str], *, bus=None, recorder=None,
                  options: FleetOptions = FleetOptions(), on_lost: Callable[[int], None] | None = None,
                  on_status: Callable[[Any], None] | None = None, signing_key: bytes | None = None,
@@ -344,109 +346,6 @@ class Fleet:
         if uav in self.vehicles:
             self.vehicles[uav].tracker.done.add(target)
         self.event("target_done", **f)
-
-    def _check_links(self) -> None:
-        fleet_sim = self.io.sim_now()
-        now = self.wall()
-        for v in self.vehicles.values():
-            lk = v.link
-            if lk.last_hb_wall is None:
-                continue
-            silent_wall = now - lk.last_hb_wall
-            silent_sim = (fleet_sim - lk.last_hb_sim) if fleet_sim is not None and lk.last_hb_sim is not None else 0
-            if not v.lost and silent_wall > 0.3 and (silent_sim > self.opt.lost_after
-                                                     or silent_wall > self.opt.lost_after / self.opt.speed + 2.0):
-                self._lost(v)
-            elif v.lost and silent_wall < 0.3:
-                v.lost = False
-                self.event("link", time=self.mission_time(), uav=v.uav, state="regained")
-                if v.written_off:
-                    self.say(f"UAV {v.uav} is back; its targets were re-planned: sending it home (RTL)")
-                    v.link.commands.send_long(M.MAV_CMD_DO_SET_MODE, (M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MODE["RTL"]))
-                    v.tracker.set_schedule(None)
-
-    def _lost(self, v: Vehicle) -> None:
-        v.lost = True
-        t = self.mission_time()
-        self.event("link", time=t, uav=v.uav, state="lost")
-        if self.on_lost is not None:
-            self.on_lost(v.uav)
-        if self.start_sim is None:
-            return
-        orphans = [x for x in v.tracker.remaining() if x.target not in self.done and x.meta.activities]
-        v.written_off = True
-        if not orphans:
-            return
-        from groundstation.fleet_replan import NewTarget
-        self.say(f"UAV {v.uav} lost: re-planning targets {[x.target for x in orphans]} onto the others",
-                 "warning")
-        self.replan([NewTarget(x.target, x.position, self.deadlines.get(x.target, x.meta.deadline),
-                               self.epochs.get(x.target, x.meta.version) + 1) for x in orphans])
-
-    def flying_uavs(self) -> list[Vehicle]:
-        """Vehicles that can still take work: linked, in AUTO with a known schedule."""
-        return [v for v in self.alive() if v.tracker.fresh and v.link.custom_mode == AUTO and v.link.armed
-                and v.mission_time() is not None]
-
-    def replan(self, targets) -> dict:
-        """Insert targets into the flying vehicles' schedules; the uploads wait for any hold in progress."""
-        from groundstation.fleet_replan import UavNow, insert_targets
-        uavs = []
-        for v in self.flying_uavs():
-            ty = self.scenario.type_of(v.uav)
-            tr = v.tracker
-            sched = v.pending or tr.schedule
-            holding = tr.current_target is not None and tr.current_target in tr.started \
-                and tr.current_target not in tr.done
-            uavs.append(UavNow(v.uav, sched, max(v.link.seq, 0), v.link.position or sched.start, v.mission_time(),
-                               ty.cruise_speed, ty.max_accel, ty.work_time, frozenset(tr.done),
-                               tr.started.get(tr.current_target) if holding else None))
-        upd = insert_targets(uavs, targets, self.scenario.obstacles)
-        for uid, sched in upd.schedules.items():
-            self.vehicles[uid].pending = sched
-        for t in targets:
-            self.epochs[t.target] = t.epoch
-        for p in upd.placed.values():
-            self.say(f"target {p.target} -> UAV {p.uav} (finish {p.finish:.1f} s"
-                     f"{', LATE' if p.late else ''})", "warning" if p.late else "info")
-        return {"placed": {t: (p.uav, p.finish, p.late) for t, p in upd.placed.items()}, "unplaced": upd.unplaced}
-
-    def _mission_ops(self) -> None:
-        """Pending re-uploads (never in the middle of a hold: an upload would restart it) and re-downloads."""
-        now = self.wall()
-        for v in self.alive():
-            if v.op is not None:
-                if not v.op.done:
-                    continue
-                op, kind, v.op = v.op, v.op_kind, None
-                if kind == "download" and op.result.ok:
-                    v.items = list(op.items)
-                    try:
-                        v.tracker.set_schedule(decode_mission(self.scenario, op.items))
-                    except ValueError:
-                        v.tracker.set_schedule(None)
-                elif kind == "upload" and op.result.ok:
-                    v.items, sched = v.op_items, v.pending
-                    v.pending = None
-                    v.tracker.set_schedule(decode_mission(self.scenario, v.items))
-                    self.event("mission_uploaded", time=self.mission_time(), uav=v.uav, items=len(v.items))
-                else:
-                    v.next_try = now + 0.5
-                    if kind == "download":
-                        v.want_download = True
-                continue
-            if now < v.next_try:
-                continue
-            tr = v.tracker
-            holding = tr.current_target is not None and tr.current_target in tr.started
-            if v.pending is not None and not holding:
-                from swarmlink.slackmeta import encode
-                v.op_items = encode(v.pending, self.origin)
-                v.op, v.op_kind = v.link.mission.upload(v.op_items), "upload"
-                v.tracker.stale()
-            elif v.want_download:
-                v.want_download = False
-                v.op, v.op_kind = v.link.mission.download(), "download"
 
 
 def mission_difference(sent: list, got: list) -> str:

@@ -9,6 +9,8 @@ Timing is the shared flight model (swarmlink.flightmodel), the one the plan and 
 
     ups = insert_targets([UavNow(...), ...], [NewTarget(7, (x, y, z), 250.0, epoch=1)], obstacles)
     ups.schedules[uav] -> MissionSchedule to encode and upload; ups.placed[target] -> Placement
+    ups = reorder(uavs, {uav: [target ids in order]}, {target: NewTarget}, obstacles)   # a whole re-plan
+    lateness(uavs, ups, obstacles) -> predicted total lateness, to choose between the two
 """
 from __future__ import annotations
 
@@ -59,6 +61,7 @@ class Updates:
     schedules: dict[int, MissionSchedule] = field(default_factory=dict)
     placed: dict[int, Placement] = field(default_factory=dict)
     unplaced: list[int] = field(default_factory=list)
+    late_by: dict[int, float] = field(default_factory=dict)   # predicted lateness of each changed UAV's rest
 
 
 def _flight(a: Vec3, b: Vec3, u: UavNow, boxes) -> tuple[float, tuple[Vec3, ...]]:
@@ -107,8 +110,9 @@ def _lateness(times, route) -> float:
 
 
 def insert_targets(uavs: Sequence[UavNow], targets: Sequence[NewTarget], obstacles=()) -> Updates:
-    """Insert each target (earliest deadline first) where it keeps every deadline with the earliest
-    finish; when no place keeps them all, where the added lateness is smallest (marked late)."""
+    """Insert each target (earliest deadline first) where it keeps every deadline with the smallest
+    detour (then the earliest finish); when no place keeps them all, where the added lateness is
+    smallest (marked late)."""
     boxes = tuple((tuple(b.min), tuple(b.max)) if hasattr(b, "min") else b for b in obstacles)
     state = {}
     for u in uavs:
@@ -122,16 +126,18 @@ def insert_targets(uavs: Sequence[UavNow], targets: Sequence[NewTarget], obstacl
     for nt in sorted(targets, key=lambda x: (x.deadline, x.target)):
         best = None
         for uid, (u, fixed, route, _) in state.items():
-            base = _lateness(_timeline(u, fixed, route, boxes), route)
+            base_times = _timeline(u, fixed, route, boxes)
+            base = _lateness(base_times, route)
+            base_end = base_times[-1][2] if base_times else u.now
             for i in range(len(route) + 1):
                 cand = route[:i] + [(nt.target, nt.position, u.work, nt.deadline)] + route[i:]
                 times = _timeline(u, fixed, cand, boxes)
                 late = _lateness(times, cand) - base
                 finish = times[i][2]
-                key = (late > 1e-6, late, finish, uid)
+                key = (late > 1e-6, round(late, 3), round(times[-1][2] - base_end, 3), finish, uid)
                 if best is None or key < best[0]:
                     best = (key, uid, i, cand, finish, late)
-        (_, _, _, _), uid, i, cand, finish, late = best
+        _, uid, i, cand, finish, late = best
         u, fixed, _, known = state[uid]
         state[uid] = (u, fixed, cand, known)
         upd.placed[nt.target] = Placement(nt.target, uid, i, finish, late > 1e-6, late)
@@ -140,6 +146,12 @@ def insert_targets(uavs: Sequence[UavNow], targets: Sequence[NewTarget], obstacl
         if not any(t in upd.placed and upd.placed[t].uav == uid for t, *_ in route):
             continue
         upd.schedules[uid] = _rebuild(u, fixed, route, known, epochs, boxes)
+        times = _timeline(u, fixed, route, boxes)
+        upd.late_by[uid] = _lateness(times, route)
+        for k, ((t, _, end), r) in enumerate(zip(times, route)):      # later insertions moved earlier ones
+            if t in upd.placed:
+                p = upd.placed[t]
+                upd.placed[t] = Placement(t, uid, k, end, p.late, max(0.0, end - r[3]))
     return upd
 
 
@@ -166,3 +178,51 @@ def _rebuild(u: UavNow, fixed, route, known, epochs, boxes) -> MissionSchedule:
             visits.append(MissionVisit(meta=meta, position=tuple(pos), hold=hold, path=path))
         prev = pos
     return replace(u.schedule, visits=tuple(visits))
+
+
+def reorder(uavs: Sequence[UavNow], orders: dict[int, Sequence[int]], info: dict[int, NewTarget],
+            obstacles=()) -> Updates:
+    """Schedules whose movable part (after each UAV's current visit) follows `orders[uav]` (target
+    ids; e.g. a whole re-plan by groundstation.planner.replan). `info` gives position, deadline and
+    epoch of every target that changes hands; a UAV's own targets keep their metadata."""
+    boxes = tuple((tuple(b.min), tuple(b.max)) if hasattr(b, "min") else b for b in obstacles)
+    upd = Updates()
+    for u in uavs:
+        fixed, rest = _split(u)
+        mine = {v.target: v for v in rest}
+        fixed_ids = {v.target for v in fixed}
+        order = [t for t in orders.get(u.uav, ()) if t not in fixed_ids]
+        if order == [v.target for v in rest]:
+            continue
+        route, epochs = [], {}
+        for t in order:
+            if t in mine:
+                v = mine[t]
+                route.append((t, v.position, v.hold, v.meta.deadline))
+            elif t in info:
+                nt = info[t]
+                route.append((t, tuple(nt.position), u.work, nt.deadline))
+                epochs[t] = nt.epoch
+            else:
+                raise ValueError(f"target {t} has neither a visit on UAV {u.uav} nor an entry in info")
+        upd.schedules[u.uav] = _rebuild(u, fixed, route, mine, epochs, boxes)
+        times = _timeline(u, fixed, route, boxes)
+        upd.late_by[u.uav] = _lateness(times, route)
+        for (t, _, end), r in zip(times, route):
+            if t in epochs:
+                upd.placed[t] = Placement(t, u.uav, order.index(t), end, end > r[3] + 1e-6, max(0.0, end - r[3]))
+    return upd
+
+
+def lateness(uavs: Sequence[UavNow], upd: Updates, obstacles=()) -> float:
+    """Predicted total lateness of every UAV's remaining work after applying `upd`."""
+    boxes = tuple((tuple(b.min), tuple(b.max)) if hasattr(b, "min") else b for b in obstacles)
+    total = 0.0
+    for u in uavs:
+        if u.uav in upd.late_by:
+            total += upd.late_by[u.uav]
+            continue
+        fixed, rest = _split(u)
+        route = [(v.target, v.position, v.hold, v.meta.deadline) for v in rest]
+        total += _lateness(_timeline(u, fixed, route, boxes), route)
+    return total

@@ -63,3 +63,26 @@ def test_paths_go_around_obstacles():
 def test_no_uav_left_means_unplaced():
     upd = insert_targets([], [NewTarget(1, (0.0, 0.0, 30.0), 10.0)])
     assert upd.unplaced == [1] and not upd.placed
+
+
+def test_placements_report_final_times_after_several_insertions():
+    a = sched((0.0, 0.0, 30.0), [(1, (10.0, 0.0, 30.0), 500.0)])
+    u = uav(1, a, a.visits[0].first_seq, (0.0, 0.0, 30.0))
+    upd = insert_targets([u], [NewTarget(2, (100.0, 0.0, 30.0), 400.0), NewTarget(3, (50.0, 0.0, 30.0), 300.0)])
+    order = [v.target for v in upd.schedules[1].visits]
+    assert order == [1, 3, 2]
+    assert upd.placed[3].finish < upd.placed[2].finish
+
+
+def test_reorder_follows_a_whole_replan_and_scores_it():
+    from groundstation.fleet_replan import lateness, reorder
+    a = sched((0.0, 0.0, 30.0), [(1, (10.0, 0.0, 30.0), 500.0), (2, (200.0, 0.0, 30.0), 40.0)])
+    b = sched((200.0, 50.0, 30.0), [(3, (200.0, 60.0, 30.0), 500.0)])
+    ua = uav(1, a, a.visits[0].first_seq, (0.0, 0.0, 30.0))
+    ub = uav(2, b, b.visits[0].first_seq, (200.0, 50.0, 30.0))
+    before = lateness([ua, ub], insert_targets([ua, ub], []))
+    upd = reorder([ua, ub], {1: [1], 2: [3, 2]}, {2: NewTarget(2, (200.0, 0.0, 30.0), 40.0, epoch=3)})
+    assert [v.target for v in upd.schedules[1].visits] == [1]
+    assert [v.target for v in upd.schedules[2].visits] == [3, 2]
+    assert upd.schedules[2].visit(2).meta.version == 3 and upd.placed[2].uav == 2
+    assert lateness([ua, ub], upd) < before
