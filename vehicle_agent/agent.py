@@ -231,7 +231,9 @@ class VehicleAgent:
         elif kind == "upload":
             if op.result.ok:
                 self.items, self.schedule, now_seq = edit["items"], edit["schedule"], edit["seq"]
-                if now_seq is not None and now_seq != self.seq:
+                # a new item to fly now is always commanded (even at the same seq: a different item
+                # may sit there now); the same item moved elsewhere only when its seq changed
+                if now_seq is not None and (edit["explicit"] or now_seq != self.seq):
                     self._op, self._op_kind = self.client.set_current(now_seq), "set_current"
             else:
                 log.warning("agent %s: mission upload failed: %s", self.uav, op.result.message)
@@ -329,7 +331,7 @@ class VehicleAgent:
         else:                            # keep flying the same item, wherever it moved to
             seq = self._same_place(s, len(items), pr.seq)
         self._op, self._op_kind = self.client.upload(items), "upload"
-        self._op_edit = {"items": items, "schedule": s, "seq": seq, "action": a,
+        self._op_edit = {"items": items, "schedule": s, "seq": seq, "action": a, "explicit": now_target is not None,
                          "req_id": a.req_id if isinstance(a, InsertWork) and a.reason == "award" else ""}
 
     def _same_place(self, new: MissionSchedule, n_items: int, seq: int) -> int | None:
