@@ -146,7 +146,11 @@ def insert_visit(p: UavProfile, s: MissionSchedule, pr: Progress, meta: TargetMe
     done = [v for v in s.visits if v not in vis]
     prev = vis[idx - 1].position if idx > 0 else pr.position
     _, path = flight(p, prev, position)
-    new = MissionVisit(meta=meta, position=position, hold=p.work(meta.activities), path=path)
+    hold = p.work(meta.activities)
+    if ins is not None:          # its metadata: when this UAV expects to do it, and the margin left
+        meta = replace(meta, start=ins.finish - hold, arrival=ins.finish - hold,
+                       slack=max(0.0, meta.deadline - ins.finish), latest_start=meta.deadline - hold)
+    new = MissionVisit(meta=meta, position=position, hold=hold, path=path)
     rest = list(vis[idx:])
     if rest:
         _, path2 = flight(p, position, rest[0].position)

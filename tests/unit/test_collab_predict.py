@@ -76,6 +76,8 @@ def test_insert_and_remove_keep_a_valid_mission():
     s2 = decode(encode(s2, ORIGIN), ORIGIN)
     assert sorted(v.target for v in s2.visits) == [1, 2, 7] and s2.visit(7).meta.version == 3
     assert s2.visit(7).hold == 10.0 and now_target in (1, 7)
+    m7 = s2.visit(7).meta
+    assert m7.latest_start == pytest.approx(490.0) and 0 < m7.start < 490 and m7.slack > 0
     s3 = decode(encode(remove_visit(P, s2, pr, 1), ORIGIN), ORIGIN)
     assert [v.target for v in s3.visits] == [v.target for v in s2.visits if v.target != 1]
     assert coming(s3, 0) == list(s3.visits)
