@@ -138,6 +138,29 @@ class Emulator:
     def address(self, sysid: int, network: int = 0) -> tuple[str, int]:
         return self.net.address(self._index(sysid, network))
 
+    # ---- live interventions -------------------------------------------------------------------------
+    def disturb(self, sysid: int, kind: str, duration: float = math.inf, factor: float = 1.0,
+                network: int = 0) -> None:
+        """Apply a disturbance now (hold / slow / link_loss / failure), as a scenario's would at its time."""
+        from .config import DISTURBANCE_KINDS, Disturbance
+        if kind not in DISTURBANCE_KINDS:
+            raise ValueError(f"unknown disturbance kind {kind!r} (known: {', '.join(DISTURBANCE_KINDS)})")
+        i = self._index(sysid, network)
+        d = Disturbance(sysid, 0.0, kind, duration, factor, network)
+        self.call(lambda emu: emu._disturb(i, d, emu.t))
+
+    def set_impairment(self, sysid: int, impairment, network: int = 0) -> None:
+        """Change one vehicle's link impairment (both directions) from now on."""
+        from .impair import Impairer
+        i = self._index(sysid, network)
+        seed = self.emu.config.seed
+
+        def apply(emu):
+            on = impairment.active
+            self.net.imp_out[i] = Impairer(impairment, seed, network, sysid, 0) if on else None
+            self.net.imp_in[i] = Impairer(impairment, seed, network, sysid, 1) if on else None
+        self.call(apply)
+
     @property
     def sim_time(self) -> float:
         return self.emu.t

@@ -241,3 +241,27 @@ def test_every_recent_peer_is_served_and_silent_ones_expire():
         a.close()
         b.close()
         emu.stop()
+
+
+def test_live_disturbance_and_impairment():
+    cfg = EmulatorConfig(vehicles=grid(2), origin=ORIGIN, base_ports=(0,))
+    emu = Emulator(cfg, clock=RealClock(speed=10.0)).start()
+    g = RawGcs(emu.address(2))
+    try:
+        g.send(M.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3))
+        g.wait("HEARTBEAT")
+        emu.set_impairment(2, Impairment(loss=1.0))
+        g.recv_all(0.2)
+        g.send(M.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3))
+        assert g.recv_all(0.5) == []                                  # everything lost
+        emu.set_impairment(2, Impairment())
+        g.send(M.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3))
+        g.wait("HEARTBEAT")
+        emu.disturb(2, "failure")
+        g.recv_all(0.2)
+        assert g.recv_all(0.5) == [] and emu.state(2)["failed"] and not emu.state(1)["failed"]
+        with pytest.raises(ValueError):
+            emu.disturb(1, "meteor")
+    finally:
+        g.close()
+        emu.stop()
