@@ -2,11 +2,13 @@
 from __future__ import annotations
 
 import asyncio
+import threading
 
 import pytest
 
 from emulator import Emulator, EmulatorConfig, RealClock, VehicleSpec
 from swarmlink.geo import enu_to_geodetic
+from swarmlink.mavlink.gcs import Gcs
 from swarmlink.mavlink.items import mavlink as M
 
 mavsdk = pytest.importorskip("mavsdk")
@@ -76,11 +78,25 @@ async def _fly(address, emu):
 def test_mavsdk_connects_uploads_downloads_and_flies_to_the_end():
     cfg = EmulatorConfig(vehicles=(VehicleSpec(sysid=7, home=(0.0, 0.0, 0.0)),), origin=ORIGIN, base_ports=(0,))
     emu = Emulator(cfg, clock=RealClock(speed=10.0)).start()
+    ours = {}
+
+    def our_gcs():
+        """Our own ground station on the same vehicle at the same time: it watches the flight MAVSDK runs."""
+        host, port = emu.address(7)
+        with Gcs(f"udpout:{host}:{port}", sysid=254, target=(7, 1)) as g:
+            g.connect(timeout=15)
+            ours["armed"] = g.wait_for("HEARTBEAT", 30, lambda m: m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
+            r, items = g.download()
+            ours["download"] = (r.ok, len(items))
+    t = threading.Thread(target=our_gcs)
+    t.start()
     try:
         report = asyncio.run(_fly(emu.address(7), emu))
         state = emu.state(7)
     finally:
+        t.join(30)
         emu.stop()
+    assert ours.get("armed") is not None and ours.get("download") == (True, 6), ours
     assert emu.error is None
     assert report["sysid"] == 7
     assert abs(report["lat"] - ORIGIN[0]) < 1e-4
