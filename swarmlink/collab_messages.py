@@ -93,11 +93,14 @@ class TargetSkipped:
 
 @message("claims", 1)
 class Claims:
-    """Periodic: what this agent owns ((target, epoch) pairs) and has closed (done or skipped)."""
+    """Periodic: what this agent owns ((target, epoch) pairs) and has closed (done or skipped), and,
+    for work it took over, from whom and what it is - (target, epoch, previous owner, activities,
+    x, y, z, deadline) - so a previous owner that restarted can still watch it."""
     uav: int
     owned: tuple[tuple[int, int], ...]
     closed: tuple[int, ...] = ()
     time: float = 0.0
+    taken: tuple[tuple[int, int, int, int, float, float, float, float], ...] = ()
 
 
 @message("fsm_transition", 1)

@@ -172,6 +172,7 @@ class CollabFSM:
         self.late: dict[int, float] = {}     # policy "continue" applied: no requests for these until then
         self.forecast: dict[int, tuple[float, int]] = {}
         self.taken = {o.target for o in self.owned.values() if o.epoch > 0}   # received from peers: no margin
+        self.taken_from: dict[int, int] = {}  # target -> the peer it came from (this boot only)
         self.requests = self.granted = 0     # counters for reports
         self._n = 0
         self._peers: dict[int, float] = {}
@@ -207,8 +208,10 @@ class CollabFSM:
         return self._flush()
 
     def claims(self, now: float) -> Claims:
+        taken = tuple((t, o.epoch, self.taken_from[t], o.activities, *map(float, o.position), float(o.deadline))
+                      for t, o in sorted(self.owned.items()) if t in self.taken_from)
         return Claims(uav=self.uav, owned=tuple(sorted((t, o.epoch) for t, o in self.owned.items())),
-                      closed=tuple(sorted(self.closed)), time=now)
+                      closed=tuple(sorted(self.closed)), time=now, taken=taken)
 
     # -- helpers -----------------------------------------------------------------------------
     def _flush(self) -> list:
@@ -249,6 +252,9 @@ class CollabFSM:
             self._handed_over(now, "claims")
         for t in c.closed:
             self._closed_by_peer(t, now)
+        for t, e, frm, act, x, y, z, dl in c.taken:     # work it took from us: watch it (again, after a restart)
+            if frm == self.uav and t not in self._watch and t not in self.owned and t not in self.closed:
+                self._watch[t] = _Watch(c.uav, e, Owned(t, e, (x, y, z), dl, act), now)
         for t, e in claimed.items():
             mine = self.owned.get(t)
             if mine is not None and (e, c.uav) > (mine.epoch, self.uav):
@@ -443,6 +449,7 @@ class CollabFSM:
         if ok:
             self.owned[a.target] = Owned(a.target, a.epoch, a.position, a.deadline, a.activities)
             self.taken.add(a.target)
+            self.taken_from[a.target] = a.requester
         else:
             self._out.append(RemoveWork(a.target, a.activities, "insert_failed"))
         ack = HelpAck(a.req_id, self.uav, a.requester, a.target, a.epoch, ok, now)

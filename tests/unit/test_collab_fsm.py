@@ -338,3 +338,17 @@ def test_watch_moves_on_when_the_helper_hands_it_on_again():
 
 def test_finishing_work_it_does_not_own_is_a_no_op():
     assert requester().handle(WorkFinished(99), 1.0) == []
+
+
+def test_restarted_requester_watches_work_it_gave_away_from_the_helpers_claims():
+    h = helper()
+    h.handle(request(), 0.0)
+    h.handle(award(), 1.0)
+    h.handle(WorkInserted("1.b.1", True), 1.5)
+    c = h.claims(2.0)
+    assert c.taken == ((7, 1, 1, ALL_ACTIVITIES, *POS, 100.0),)
+    fresh = CollabFSM(1, [], lambda r, n: None)                 # the requester, restarted: it forgot
+    fresh.handle(c, 2.0)
+    assert fresh.poll(6.9) == []
+    ins = one(fresh.poll(7.1), InsertWork)                       # the helper went silent
+    assert (ins.target, ins.epoch, ins.position, ins.deadline) == (7, 2, POS, 100.0)
