@@ -175,6 +175,8 @@ class FleetIO:
             self.close()
             raise
         self._last_poll = 0.0
+        # protocol timers (0.25 s item, 0.5 s command timeouts) need no finer polling than this
+        self.poll_period = 0.005 if len(self.links) <= 20 else 0.02
 
     def __getitem__(self, sysid: int) -> VehicleLink:
         return self.links[sysid]
@@ -187,7 +189,7 @@ class FleetIO:
 
     def step(self, timeout: float = 0.01) -> None:
         now = self.wall()
-        if now - self._last_poll >= 0.005:
+        if now - self._last_poll >= self.poll_period:
             self._last_poll = now
             for vl in self.links.values():
                 vl.poll(now)

@@ -21,18 +21,24 @@ def bar(done: int, total: int, width: int = 30) -> str:
     return "[" + "#" * k + "." * (width - k) + f"] {done}/{total} targets"
 
 
-def render(st: dict) -> str:
+def render(st: dict, max_rows: int | None = None) -> str:
     head = (f"mission {st.get('mission', '?')}  t={st.get('time', 0.0):7.1f} s  state {st.get('state', '?')}  "
             f"late {st.get('late_targets', 0)}  collab {st.get('collaborations_granted', 0)}/"
             f"{st.get('collaboration_requests', 0)} granted")
     lines = [head, f"{'UAV':>4} {'mode':<9} {'east':>7} {'north':>7} {'up':>5}  {'target':>6} {'deadline':>8} "
                    f"{'slack':>6}  {'agent':<10} {'link':<4} {'done':>4} {'left':>4}"]
-    for r in st.get("rows", ()):
+    rows = list(st.get("rows", ()))
+    hidden = 0
+    if max_rows is not None and len(rows) > max_rows:
+        hidden, rows = len(rows) - max_rows, rows[:max_rows]
+    for r in rows:
         e, n, u = (tuple(r.get("position") or (0.0, 0.0, 0.0)) + (0.0, 0.0, 0.0))[:3]
         lines.append(f"{r.get('uav', 0):>4} {str(r.get('mode', '?'))[:9]:<9} {e:7.1f} {n:7.1f} {u:5.1f}  "
                      f"{_num(r.get('target'), '{}'):>6} {_num(r.get('deadline'), '{:.0f}'):>8} "
                      f"{_num(r.get('slack'), '{:+.1f}'):>6}  {str(r.get('agent') or '-')[:10]:<10} "
                      f"{str(r.get('link', '?'))[:4]:<4} {r.get('done', 0):>4} {r.get('remaining', 0):>4}")
+    if hidden:
+        lines.append(f"     ... {hidden} more UAVs (swarm status --json for all)")
     lines.append(bar(st.get("targets_completed", 0), st.get("targets", 0)))
     return "\n".join(lines)
 
@@ -55,7 +61,8 @@ class LiveView:
 
     def update(self, st: dict) -> None:
         if self.tty:
-            text = render(st)
+            import shutil
+            text = render(st, max_rows=max(5, shutil.get_terminal_size((100, 40)).lines - 6))
             out = (f"\x1b[{self._lines}F" if self._lines else "") + "\n".join(
                 ln + "\x1b[K" for ln in text.split("\n")) + "\n"
             self.stream.write(out)

@@ -58,3 +58,9 @@ def test_live_file_names_the_endpoint_and_dies_with_its_process(tmp_path):
     fm.write_live("demo", "tcp/127.0.0.1:7447", "x", p)
     fm.clear_live(p)
     assert not os.path.exists(p)
+
+
+def test_long_tables_are_cut_to_the_terminal():
+    st = dict(ST, rows=tuple(dict(ROW, uav=k) for k in range(1, 251)))
+    text = render(st, max_rows=10)
+    assert len(text.splitlines()) == 2 + 10 + 2 and "240 more UAVs" in text
