@@ -20,7 +20,7 @@ import socket
 import threading
 import time
 
-from .clock import Clock, LockstepClock, RealClock
+from .clock import Clock, RealClock
 from .config import EmulatorConfig
 from .core import Emulation
 from .net import Network

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import hashlib
 
-from emulator import Disturbance, EmulatorConfig, Impairment, VehicleSpec, grid
+from emulator import Disturbance, EmulatorConfig, Impairment, grid
 from emulator.harness import Harness, simple_mission
 from emulator.impair import Impairer
 from swarmlink.mavlink.items import mavlink as M
