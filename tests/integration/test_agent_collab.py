@@ -85,7 +85,7 @@ kind = "hold"
 duration = 50.0
 """
 ROUTES = [[1, 2], [3], [4]]          # target ids per UAV, in order
-SPEED = 12.0                         # sim seconds per wall second
+SPEED = 15.0                         # sim seconds per wall second
 FSM = Config()                       # defaults: ask for help once the predicted slack drops below 5 s
 
 
