@@ -17,6 +17,10 @@ def register(p: argparse.ArgumentParser) -> None:
 
     p.add_argument("--listen", metavar="tcp/HOST:PORT", default=DEFAULT_ROUTER,
                    help=f"endpoint to listen on (default {DEFAULT_ROUTER}; tcp/0.0.0.0:7447 to serve other machines)")
+    p.add_argument("--secure", metavar="DIR", help="mutual TLS + user/password + access control (swarmlink.bus_secure); "
+                   "creates a CA, certificates and passwords in DIR if it has none, and prints how to connect")
+    p.add_argument("--uavs", type=int, default=10, metavar="N", help="with --secure: identities for UAVs 1..N "
+                   "when creating DIR (default 10)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -24,7 +28,15 @@ def run(args: argparse.Namespace) -> int:
     from swarmlink.bus_config import BusConfig, BusConfigError, open_session
 
     try:
-        session = open_session(BusConfig.router(args.listen))
+        if args.secure:
+            from swarmlink import bus_secure
+            d, created = bus_secure.prepare(args.secure, args.uavs)
+            args.listen = bus_secure.secure_listen(args.listen)
+            session = bus_secure.open_router(d, args.listen)
+            print(("created" if created else "using") + f" credentials in {d.root}\n"
+                  + bus_secure.how_to_connect(d, args.listen), file=sys.stderr, flush=True)
+        else:
+            session = open_session(BusConfig.router(args.listen))
     except BusConfigError as e:
         raise CliError(str(e), 2) from None
     stop = threading.Event()
