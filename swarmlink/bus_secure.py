@@ -263,3 +263,16 @@ def how_to_connect(d: SecureDir, endpoint: str) -> str:
         f"  the ground station uses identity 'gcs', `swarm status` 'observer'; copy {d.root}/ca.pem and only",
         "  that process's identity files to each machine; keep ca.key offline (it can issue identities).",
     ])
+
+
+def prepare(root: str | os.PathLike, uavs: int = 10) -> tuple[SecureDir, bool]:
+    """(directory, created): reuse the credentials in `root`, or create them for UAVs 1..uavs."""
+    d = SecureDir(Path(root))
+    if d.ca.exists():
+        return d, False
+    return generate(d.root, range(1, uavs + 1)), True
+
+
+def secure_listen(listen: str) -> str:
+    """`swarm router --listen` given as tcp/HOST:PORT becomes tls/HOST:PORT under --secure."""
+    return check_endpoint("tls/" + listen[4:] if listen.startswith("tcp/") else listen)

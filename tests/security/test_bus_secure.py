@@ -188,3 +188,30 @@ def test_password_of_one_identity_with_certificate_of_another(secure, tmp_path):
     while CMD not in got:
         got.append(q.get(timeout=3)[0])
     assert PLAN not in got
+
+
+def test_swarm_router_secure_creates_credentials_and_serves(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    port = free_port()
+    proc = subprocess.Popen([sys.executable, "-m", "groundstation", "router", "--secure", str(tmp_path / "pki"),
+                             "--uavs", "3", "--listen", f"tcp/127.0.0.1:{port}"],
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        lines = []
+        for line in proc.stderr:
+            lines.append(line)
+            if "listening on" in line:
+                break
+        text = "".join(lines)
+        assert f"tls/127.0.0.1:{port}" in text and "uav-1..uav-3" in text and "open_client" in text
+        d = SecureDir(tmp_path / "pki")
+        assert d.uavs() == [1, 2, 3]
+        for name in ("gcs", "uav-3"):
+            assert d.identity(name).password not in text            # passwords are never printed
+        open_client(d, "uav-3", f"tls/127.0.0.1:{port}").close()
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(10)
+    assert proc.returncode == 0
