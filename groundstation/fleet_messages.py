@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import os
+from dataclasses import field
 from pathlib import Path
 
 from swarmlink import bus_keys
@@ -47,6 +48,7 @@ class FleetStatus:
     collaboration_requests: int = 0
     collaborations_granted: int = 0
     mcap: str = ""
+    rejected: dict = field(default_factory=dict)   # hostile/broken input seen (swarmlink.rejections)
 
 
 @message("command_reply", 1)

@@ -17,6 +17,7 @@ from swarmlink import bus_keys
 from swarmlink.bus_messages import GcsCommand, GcsStatus, UavState
 from swarmlink.collab_messages import COLLAB_TYPES, HelpAck, TargetDone, Transition
 from swarmlink.mavlink.items import mavlink as M
+from swarmlink.rejections import rejection_summary
 
 MODE_COMMANDS = {"pause": "LOITER", "resume": "AUTO", "rtl": "RTL", "land": "LAND"}
 
@@ -152,7 +153,8 @@ def status_snapshot(fleet) -> dict:
             "late_targets": sum(1 for e in fleet.done.values() if e["late"]), "rows": tuple(status_rows(fleet)),
             "collaboration_requests": s["collaboration_requests"],
             "collaborations_granted": s["collaborations_granted"],
-            "mcap": fleet.recorder.path if fleet.recorder is not None else ""}
+            "mcap": fleet.recorder.path if fleet.recorder is not None else "",
+            "rejected": rejection_summary({u: v.link for u, v in fleet.vehicles.items()}, fleet.bus)}
 
 
 def status_rows(fleet) -> list[dict]:

@@ -11,6 +11,8 @@ import sys
 import time
 from typing import Any, TextIO
 
+from swarmlink.rejections import describe
+
 
 def _num(v: Any, fmt: str = "{:.0f}", none: str = "-") -> str:
     return none if v is None else fmt.format(v)
@@ -40,6 +42,9 @@ def render(st: dict, max_rows: int | None = None) -> str:
     if hidden:
         lines.append(f"     ... {hidden} more UAVs (swarm status --json for all)")
     lines.append(bar(st.get("targets_completed", 0), st.get("targets", 0)))
+    rejected = describe(st.get("rejected") or {})
+    if rejected:
+        lines.append(rejected)
     return "\n".join(lines)
 
 
