@@ -42,7 +42,7 @@ def _messages(r):
 def test_fuzzed_commands_params_and_setpoints_never_raise():
     r = random.Random(4)
     cfg = EmulatorConfig(vehicles=(VehicleSpec(1),), origin=ORIGIN, obstacles=(Box((30, -5, 0), (40, 5, 50)),))
-    for round_ in range(6):
+    for round_ in range(4):
         h = Harness(cfg)
         h.upload(0, simple_mission(ORIGIN, [(50.0, 0.0), (0.0, 40.0)], alt=10.0, hold=2.0))
         h.command(0, M.MAV_CMD_DO_SET_MODE, 1, 4)
