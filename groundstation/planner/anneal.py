@@ -330,13 +330,15 @@ class Annealer:
         new_st = [list(self._stats(m, seq)) for m, seq in ch]
         if old_w is not None:
             self.waits[wc[0]] = old_w
-        touched = {m for m, _ in ch}
         for (m, _), s in zip(ch, new_st):
             o = st[m]
             D += s[0] - o[0]
             T += s[2] - o[2]
             F += s[3] - o[3]
             Esum += s[1] - o[1]
-        E = max(max((st[m][1] for m in range(len(st)) if m not in touched), default=0.0),
-                max(s[1] for s in new_st))
+        E = 0.0
+        if self.objective == "time":          # only the makespan objective reads the max
+            touched = {m for m, _ in ch}
+            E = max(max((st[m][1] for m in range(len(st)) if m not in touched), default=0.0),
+                    max(s[1] for s in new_st))
         return self._cost(D, E, T, F, Esum), new_st, D, T, F, Esum

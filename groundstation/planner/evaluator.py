@@ -56,7 +56,7 @@ def route_kernel(inst: Instance, m: int, seq: Sequence[int], waits: Sequence[flo
     """
     n = inst.n
     fr, dr = inst.fly_rows(m), inst.dist_rows()
-    dl = inst.deadline
+    dl = inst.deadline_list()
     work = float(inst.work[m])
     cand = inst.cand
     t = float(inst.ready[m])

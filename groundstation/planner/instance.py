@@ -70,6 +70,11 @@ class Instance:
             self._rows[k] = [array("d", r) for r in self.fly[self.uav_type[m]]]
         return self._rows[k]
 
+    def deadline_list(self) -> list[float]:
+        if "dl" not in self._rows:
+            self._rows["dl"] = self.deadline.tolist()
+        return self._rows["dl"]
+
     def dist_rows(self) -> list:
         if "dist" not in self._rows:
             self._rows["dist"] = [array("d", r) for r in self.dist]
