@@ -53,8 +53,9 @@ def test_straight_when_clear_and_around_when_blocked():
     assert path_time(p, 12.0, 3.0) > leg_time(path_length(p), 12.0, 3.0)
 
 
-def _inside(p, box):
-    return all(lo < x < hi for x, lo, hi in zip(p, box[0], box[1]))
+def _inside(p, box, tol=0.0):
+    """Strictly inside, deeper than `tol` (the model treats faces within 1e-7 m as outside)."""
+    return all(lo + tol < x < hi - tol for x, lo, hi in zip(p, box[0], box[1]))
 
 
 boxes_st = st.lists(st.tuples(st.floats(0, 300), st.floats(0, 300), st.floats(10, 80), st.floats(10, 80),
@@ -76,7 +77,7 @@ def test_path_never_enters_a_box(raw, a, b):
     for u, v in zip(p, p[1:]):
         for s in np.linspace(0, 1, 41):
             q = tuple(np.add(u, np.multiply(s, np.subtract(v, u))))
-            assert not any(_inside(q, bx) for bx in boxes)
+            assert not any(_inside(q, bx, 1e-6) for bx in boxes)
     assert path_length(p) >= math.dist(a, b) - 1e-6
     # the oracle's distance matrix agrees with the polyline it returns
     o = PathOracle(boxes)
