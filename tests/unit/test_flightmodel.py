@@ -22,6 +22,7 @@ def test_trapezoid_and_triangle():
     assert leg_time(0.0, 12.0, 3.0) == 0.0
 
 
+@settings(derandomize=True)
 @given(pos, pos, speed, accel)
 def test_leg_time_properties(d1, d2, v, a):
     lo, hi = sorted((d1, d2))
@@ -62,7 +63,7 @@ boxes_st = st.lists(st.tuples(st.floats(0, 300), st.floats(0, 300), st.floats(10
                               st.floats(20, 90)), min_size=1, max_size=3)
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=60, deadline=None, derandomize=True)
 @given(boxes_st, st.tuples(st.floats(-50, 400), st.floats(-50, 400), st.floats(5, 60)),
        st.tuples(st.floats(-50, 400), st.floats(-50, 400), st.floats(5, 60)))
 def test_path_never_enters_a_box(raw, a, b):
