@@ -9,9 +9,13 @@
 2. Collaboration round: N agents, each its own Zenoh client session and the real collaboration FSM
    (vehicle_agent.collab_fsm) driven by bus callbacks; agent 1 is at risk, every other agent's
    estimator says the work fits. The mission upload a helper does before acknowledging is not
-   emulated here (WorkInserted is fed at once), and the offer window is shortened (--window).
-   Times: request -> award received by the chosen helper, and request -> acknowledgement received
-   by the requester; "minus window" subtracts the FSM's fixed offer-collection window.
+   emulated here (WorkInserted is fed at once), and the offer window is shortened (--window; the
+   FSM's default is 1 s). Times: request -> award received by the chosen helper, and request ->
+   acknowledgement received by the requester; "p99-window" subtracts the fixed offer window.
+   Subscriptions: "inbox" = what the agents do (broadcast requests/awards/done + their own inbox
+   for offers and acks), "collab/**" = every agent hears every offer (N^2 decodes per round).
+   All N agents share one Python process and 2 cores here: at 250 agents the offers of 249
+   helpers take longer than a 10 ms window to be produced, hence the second, longer window.
 
 Usage: .venv/bin/python bench/bus.py [--seconds 5] [--rounds 30] [--agents 5,50,250] [--window 0.01]
 """
@@ -115,6 +119,7 @@ def bench_rounds(n_agents: int, rounds: int, window: float, addressed: bool) -> 
     buses = [Bus.open(BusConfig.client(hubcfg.endpoint), name=f"a{i + 1}") for i in range(n_agents)]
     locks = [threading.Lock() for _ in range(n_agents)]
     marks: dict[str, float] = {}
+    current = {"target": None}          # marks count only for this round's target (not stale retries)
     done = threading.Event()
 
     def estimator(req, now):
@@ -124,7 +129,8 @@ def bench_rounds(n_agents: int, rounds: int, window: float, addressed: bool) -> 
 
     def run_out(i: int, out: list) -> None:
         for a in out:
-            if isinstance(a, Transition) and a.uav == 1 and a.event == "handed_over":
+            if isinstance(a, Transition) and a.uav == 1 and a.event == "handed_over" \
+                    and a.target == current["target"]:
                 marks["ack"] = time.monotonic()
                 done.set()
             if isinstance(a, InsertWork):      # mission upload not emulated: done at once
@@ -145,7 +151,7 @@ def bench_rounds(n_agents: int, rounds: int, window: float, addressed: bool) -> 
     def on_msg(i: int):
         def cb(key, msg):
             now = time.monotonic()
-            if isinstance(msg, HelpAward) and msg.helper == i + 1 and i != 0:
+            if isinstance(msg, HelpAward) and msg.helper == i + 1 and i != 0 and msg.target == current["target"]:
                 marks.setdefault("award", now)
             with locks[i]:
                 try:
@@ -161,6 +167,15 @@ def bench_rounds(n_agents: int, rounds: int, window: float, addressed: bool) -> 
                 b.subscribe(kx, on_msg(i), types=COLLAB_TYPES)
         else:
             b.subscribe(K.collab_all(MISSION), on_msg(i), types=COLLAB_TYPES)
+    # barrier: every agent's subscriptions are live at the hub (250 sessions take a while here)
+    ready: set[int] = set()
+    for i, b in enumerate(buses):
+        b.subscribe_raw(f"{K.mission_prefix(MISSION)}/probe", lambda k, p, i=i: ready.add(i))
+    end = time.monotonic() + 60
+    while len(ready) < n_agents and time.monotonic() < end:
+        hub.publish_raw(f"{K.mission_prefix(MISSION)}/probe", b"?")
+        time.sleep(0.05)
+    time.sleep(0.2)
     stop = threading.Event()
 
     def poller():
@@ -172,9 +187,10 @@ def bench_rounds(n_agents: int, rounds: int, window: float, addressed: bool) -> 
             time.sleep(0.0005)
 
     th = threading.Thread(target=poller, daemon=True)
-    time.sleep(0.5)
     th.start()
     to_award, to_ack, offers = [], [], []
+    failed = 0
+    started = time.monotonic()
     try:
         for r in range(rounds):
             target = 1000 + r
@@ -183,13 +199,16 @@ def bench_rounds(n_agents: int, rounds: int, window: float, addressed: bool) -> 
                                     boot=str(r))
             marks.clear()
             done.clear()
+            current["target"] = target
             t0 = time.monotonic()
             with locks[0]:
                 out = fsms[0].handle(Forecast(((target, 2e9, 0),)), t0)
             run_out(0, out)
             if not done.wait(10.0):
-                print(f"  round {r} with {n_agents} agents did not complete: requester {fsms[0].state.value}, "
-                      f"offers {len(fsms[0]._offers)}, hub {buses[0].counters}", file=sys.stderr)
+                failed += 1
+                if failed >= 3 or time.monotonic() - started > 90:   # cannot finish rounds: say so
+                    break
+                time.sleep(2.0)          # let the failed round's retries die out
                 continue
             to_award.append(marks.get("award", marks["ack"]) - t0)
             to_ack.append(marks["ack"] - t0)
@@ -201,7 +220,7 @@ def bench_rounds(n_agents: int, rounds: int, window: float, addressed: bool) -> 
         for b in buses:
             b.close()
         hub.close()
-    return {"agents": n_agents, "addressed": addressed, "rounds": len(to_ack), "offers": statistics.mean(offers or [0]), "award_p50": pct(to_award, 50), "award_p99": pct(to_award, 99),
+    return {"agents": n_agents, "addressed": addressed, "rounds": len(to_ack), "failed": failed, "offers": statistics.mean(offers or [0]), "award_p50": pct(to_award, 50), "award_p99": pct(to_award, 99),
             "ack_p50": pct(to_ack, 50), "ack_p99": pct(to_ack, 99), "window": window}
 
 
@@ -213,8 +232,14 @@ def main() -> int:
     ap.add_argument("--rounds", type=int, default=30)
     ap.add_argument("--agents", default="5,50,250")
     ap.add_argument("--window", type=float, default=0.01, help="the FSM's offer window for the round benchmark (s)")
+    ap.add_argument("--big-window", type=float, default=0.1, help="a second, longer window for 50+ agents (s)")
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--one", help=argparse.SUPPRESS)     # internal: N,addressed,rounds,window -> JSON
     a = ap.parse_args()
+    if a.one:
+        n, addressed, rounds, window = a.one.split(",")
+        print(json.dumps(bench_rounds(int(n), int(rounds), float(window), addressed == "1")))
+        return 0
     res: dict = {}
     print(f"One-way latency of UavState, {a.latency_agents} agents x {a.rate:g} Hz for {a.seconds:g} s, loopback")
     print(f"{'path':<32}{'received':>10}{'sent':>8}{'p50 ms':>9}{'p99 ms':>9}{'max ms':>9}")
@@ -223,17 +248,33 @@ def main() -> int:
         print(f"{name:<32}{n:>10}{sent:>8}{p50:>9.3f}{p99:>9.3f}{mx:>9.3f}")
     res["latency"] = rows
     print()
-    print(f"Collaboration round (real CollabFSM, offer window {1e3 * a.window:g} ms, upload not emulated)")
-    print(f"{'subscriptions':<15}{'agents':>7}{'rounds':>7}{'offers':>7}{'req->award p50':>16}{'p99':>8}"
+    print("Collaboration round (real CollabFSM, all agents in one Python process, upload not emulated)")
+    print(f"{'subscriptions':<15}{'agents':>7}{'window':>7}{'rounds':>7}{'offers':>7}{'req->award p50':>16}{'p99':>8}"
           f"{'req->ack p50':>14}{'p99':>8}{'p99-window':>12}   (ms)")
     res["rounds"] = []
-    for addressed in (False, True):
-        for n in [int(x) for x in a.agents.split(",")]:
-            r = bench_rounds(n, a.rounds if n <= 50 else max(10, a.rounds // 2), a.window, addressed)
+    sizes = [int(x) for x in a.agents.split(",")]
+    configs = [(True, n, a.window) for n in sizes] + [(True, n, a.big_window) for n in sizes if n >= 50]
+    configs += [(False, n, a.window) for n in sizes if n <= 50] + [(False, n, a.big_window) for n in sizes if n == 50]
+    for addressed, n, window in configs:
+        if True:
+            rounds = a.rounds if n <= 50 else max(10, a.rounds // 2)
+            # each configuration in a fresh process: a saturated one must not slow the next
+            out = subprocess.run([sys.executable, __file__, "--one", f"{n},{int(addressed)},{rounds},{a.window}"],
+                                 capture_output=True, text=True, timeout=600)
+            try:
+                r = json.loads(out.stdout.strip().splitlines()[-1])
+            except (ValueError, IndexError):
+                print(f"  {n} agents: the round benchmark failed: {out.stderr[-500:]}", file=sys.stderr)
+                continue
             res["rounds"].append(r)
-            print(f"{'inbox' if addressed else 'collab/**':<15}{n:>7}{r['rounds']:>7}{r['offers']:>7.0f}"
+            if r["failed"] and not r["rounds"]:
+                print(f"{'inbox' if addressed else 'collab/**':<15}{n:>7}{1e3 * window:>7.0f}      0   no round completed "
+                      f"(offers missed the window)", flush=True)
+                continue
+            print(f"{'inbox' if addressed else 'collab/**':<15}{n:>7}{1e3 * window:>7.0f}"
+                  f"{str(r['rounds']) + '/' + str(r['rounds'] + r['failed']):>7}{r['offers']:>7.0f}"
                   f"{1e3 * r['award_p50']:>16.2f}{1e3 * r['award_p99']:>8.2f}"
-                  f"{1e3 * r['ack_p50']:>14.2f}{1e3 * r['ack_p99']:>8.2f}{1e3 * (r['ack_p99'] - a.window):>12.2f}",
+                  f"{1e3 * r['ack_p50']:>14.2f}{1e3 * r['ack_p99']:>8.2f}{1e3 * (r['ack_p99'] - window):>12.2f}",
                   flush=True)
     if a.json:
         print(json.dumps(res))
