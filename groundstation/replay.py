@@ -200,9 +200,10 @@ def report(rp: Replay, path_arg: str) -> str:
     if rp.links:
         out.append("Links:")
         for (link, d), st in sorted(rp.links.items()):
-            dur = max(1e-9, (st.last_ns - st.first_ns) / 1e9)
+            dur = (st.last_ns - st.first_ns) / 1e9
+            rate = f"{(st.frames - 1) / dur:>7.1f}/s (wall)" if st.frames > 1 and dur > 0 else f"{'-':>16}"
             out.append(f"  {link:>10} {d}: {st.frames:>8} frames {st.bytes / 1024:>9.1f} KiB "
-                       f"{st.frames / dur:>7.1f}/s (wall)  lost {st.lost} ({100 * st.loss_fraction:.1f}%)")
+                       f"{rate}  lost {st.lost} ({100 * st.loss_fraction:.1f}%)")
     out.append(f"Result: {s['targets_completed']}/{s['targets']} targets completed, {s['late_targets']} late, "
                f"{s['collaborations_granted']}/{s['collaboration_requests']} collaborations granted")
     return "\n".join(out)
@@ -249,7 +250,8 @@ def plot(rp: Replay, out: str) -> None:
     ax.set_ylabel("north (m)")
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_title("flown tracks vs planned routes")
-    ax.legend(fontsize="small")
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize="small")
     # Gantt: planned schedule (thin, hatched) over actual start..done (solid)
     uavs = sorted(col)
     for row, u in enumerate(uavs):
