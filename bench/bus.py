@@ -241,6 +241,7 @@ def main() -> int:
         print(json.dumps(bench_rounds(int(n), int(rounds), float(window), addressed == "1")))
         return 0
     res: dict = {}
+    print(f"load average before: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores (shared machine: figures vary)")
     print(f"One-way latency of UavState, {a.latency_agents} agents x {a.rate:g} Hz for {a.seconds:g} s, loopback")
     print(f"{'path':<32}{'received':>10}{'sent':>8}{'p50 ms':>9}{'p99 ms':>9}{'max ms':>9}")
     rows = bench_latency(a.latency_agents, a.rate, a.seconds)
