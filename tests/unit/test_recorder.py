@@ -219,3 +219,17 @@ def test_a_full_backlog_blocks_the_producer_instead_of_losing(tmp_path):
     ks = []
     read(path, lambda ch, m: ks.append(json.loads(m.data)["k"]))
     assert ks == list(range(5000))
+
+
+def test_the_mcap_librarys_seeking_reader_opens_it(synth):
+    from mcap.reader import make_reader
+
+    path, res = synth
+    with open(path, "rb") as f:
+        r = make_reader(f)
+        summary = r.get_summary()
+        assert summary.statistics.message_count == res.expected["messages_recorded"]
+        assert {s.name for s in summary.schemas.values()} >= {"foxglove.LocationFix", "foxglove.Log", "swarm.bus"}
+        fixes = list(r.iter_messages(topics=["/uav/1/location"]))
+        assert fixes and all(ch.topic == "/uav/1/location" for _, ch, _ in fixes)
+        assert {m.name for m in r.iter_metadata()} >= {"run", "scenario", "plan"}
