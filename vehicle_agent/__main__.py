@@ -29,6 +29,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="when nobody can help: finish late (default) or skip the target and report it")
     ap.add_argument("--signing-key", metavar="FILE", help="sign MAVLink 2 to the autopilot with this key")
     ap.add_argument("--signing-passphrase", metavar="TEXT", help="the same with key SHA-256(TEXT) (MAVProxy's form)")
+    ap.add_argument("--zenoh-secure", metavar="DIR", help="join a `swarm router --secure DIR` bus (tls/ endpoint) "
+                    "as identity uav-<UAV>, with the credentials in DIR")
     ap.add_argument("-v", "--verbose", action="store_true")
     a = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO if a.verbose else logging.WARNING, stream=sys.stderr,
@@ -45,7 +47,11 @@ def main(argv: list[str] | None = None) -> int:
         if a.mission and prof is not None:
             from dataclasses import replace
             prof = replace(prof, mission=a.mission)
-        bus = Bus.open(BusConfig.client(a.zenoh_connect), name=f"agent-{a.uav}")
+        if a.zenoh_secure:
+            from swarmlink.bus_secure import open_client
+            bus = Bus(open_client(a.zenoh_secure, f"uav-{a.uav}", a.zenoh_connect), name=f"agent-{a.uav}")
+        else:
+            bus = Bus.open(BusConfig.client(a.zenoh_connect), name=f"agent-{a.uav}")
     except (ProfileError, BusConfigError) as e:
         print(f"vehicle_agent: error: {e}", file=sys.stderr)
         return 2
