@@ -172,9 +172,20 @@ class Annealer:
             return build, dd, None
         if r1 == r2:                         # 2-opt: make k2 follow k by reversing the segment between
             i, j = (p1, p2) if p1 < p2 else (p2, p1)
-            if rng.random() < 0.5:
-                return (lambda: [(r1, a[:i + 1] + a[i + 1:j + 1][::-1] + a[j + 1:])]), None, None
-            return (lambda: [(r1, a[:i] + a[i:j][::-1] + a[j:])]), None, None
+            L = len(a)
+            if rng.random() < 0.5:           # reverse a[i+1..j]
+                dd = None
+                if cheap:
+                    dd = d[a[i]][a[j]] - d[a[i]][a[i + 1]]
+                    if j + 1 < L:
+                        dd += d[a[i + 1]][a[j + 1]] - d[a[j]][a[j + 1]]
+                    dd = (dd, r1, r1)
+                return (lambda: [(r1, a[:i + 1] + a[i + 1:j + 1][::-1] + a[j + 1:])]), dd, None
+            dd = None                        # reverse a[i..j-1]
+            if cheap:
+                pv = a[i - 1] if i else n + r1
+                dd = (d[pv][a[j - 1]] + d[a[i]][a[j]] - d[pv][a[i]] - d[a[j - 1]][a[j]], r1, r1)
+            return (lambda: [(r1, a[:i] + a[i:j][::-1] + a[j:])]), dd, None
         if y < 0.80:                         # 2-opt*: k then k2's tail; k2's head then k's tail
             dd = None
             if cheap:
@@ -186,8 +197,33 @@ class Annealer:
                 dd = (dd, r1, r2)
             return (lambda: [(r1, a[:p1 + 1] + b[p2:]), (r2, b[:p2] + a[p1 + 1:])]), dd, None
         l1, l2 = rng.randint(0, 3), rng.randint(1, 3)   # cross-exchange of short segments
+        dd = None
+        if cheap:
+            L1, L2 = min(l1, len(a) - p1), min(l2, len(b) - p2)
+            pa, pb = (a[p1 - 1] if p1 else n + r1), (b[p2 - 1] if p2 else n + r2)
+            na = a[p1 + L1] if p1 + L1 < len(a) else -1
+            nb = b[p2 + L2] if p2 + L2 < len(b) else -1
+            fb, lb = b[p2], b[p2 + L2 - 1]
+            dd = d[pa][fb] - d[pb][fb]
+            if nb >= 0:
+                dd -= d[lb][nb]
+            if na >= 0:
+                dd += d[lb][na]
+            if L1:
+                fa, la = a[p1], a[p1 + L1 - 1]
+                dd += d[pb][fa] - d[pa][fa]
+                if na >= 0:
+                    dd -= d[la][na]
+                if nb >= 0:
+                    dd += d[la][nb]
+            else:
+                if na >= 0:
+                    dd -= d[pa][na]
+                if nb >= 0:
+                    dd += d[pb][nb]
+            dd = (dd, r1, r2)
         return (lambda: [(r1, a[:p1] + b[p2:p2 + l2] + a[p1 + l1:]),
-                         (r2, b[:p2] + a[p1:p1 + l1] + b[p2 + l2:])]), None, None
+                         (r2, b[:p2] + a[p1:p1 + l1] + b[p2 + l2:])]), dd, None
 
     def _dd_relocate(self, a, r1, p1, b, r2, q, k) -> float:
         """Distance change of moving k from a[p1] (route r1) to before b[q] (route r2 != r1)."""
