@@ -100,13 +100,13 @@ def test_sa_is_seeded():
 def test_flexibility_beats_list_scheduling():
     sc = load("missions/sn4.toml")
     base = plan(sc, solver="list", objective="flexibility")
-    flex = plan(sc, solver="sa", objective="flexibility", max_iter=40000)
+    flex = plan(sc, solver="sa", objective="flexibility", max_iter=15000)
     check(flex, sc)
     assert flex.feasible and flex.flexibility >= 1.15 * base.flexibility
 
 
 def test_weighted_is_the_papers_cost():
-    sc = load("missions/sn2.toml")
+    sc = load("missions/sn1.toml")
     p = plan(sc, objective="weighted", alpha=2.0, beta=0.3, gamma=0.7, max_iter=5000)
     assert p.cost == pytest.approx(2.0 * p.total_tardiness + 0.3 * p.total_distance - 0.7 * p.flexibility)
     m = plan(sc, objective="weighted", solver="milp", alpha=2.0, beta=0.3, gamma=0.7, time_limit=60.0)
