@@ -101,7 +101,7 @@ class Embedded:
         return self
 
     def _start_agents(self) -> None:
-        from vehicle_agent.agent import AgentPool, VehicleAgent
+        from vehicle_agent.agent import VehicleAgent
         from vehicle_agent.collab_fsm import Config
         pooled = len(self.scenario.uavs) > POOL_ABOVE
         for u in self.scenario.uavs:
@@ -113,6 +113,7 @@ class Embedded:
                              config=self.agent_config or Config())
             self.agents[u.id] = a if pooled else a.start()
         if pooled:
+            from vehicle_agent.agent import AgentPool
             self.pool = AgentPool(list(self.agents.values()), poll_wait=0.01).start()
 
     def stop_agent(self, uav: int) -> None:
