@@ -87,3 +87,18 @@ def _events(path, kind):
     from swarmlink.record_reader import Recording, iter_messages
     rec = Recording(path)
     return [json.loads(m.data) for ch, m in iter_messages(path, rec) if ch.topic == f"/events/{kind}"]
+
+
+def test_a_vehicle_back_after_its_work_was_given_away_goes_home(tmp_path):
+    text = SCENARIO.replace('kind = "failure"', 'kind = "link_loss"\nduration = 15.0')
+    s = sc.loads(text, "linkloss.toml")
+    info = RunInfo()
+    mcap = str(tmp_path / "ll.mcap")
+    r = fly(s, speed=20, record=mcap, live_file=False, plan_iterations=5000, info=info)
+    f = info.fleet
+    assert r["targets_completed"] == 4 and r["late_targets"] == 0, r
+    states = [e["state"] for e in _events(mcap, "link") if e["uav"] == 1]
+    assert states == ["up", "lost", "regained"], states
+    assert not f.vehicles[1].lost and f.vehicles[1].written_off
+    assert f.vehicles[1].link.mode_name == "RTL"
+    # (a target UAV 1 finished while silent is credited to it when it is heard again: it did the work)
