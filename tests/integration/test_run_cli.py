@@ -26,11 +26,14 @@ def test_bad_arguments_exit_2_with_one_line(argv, status, words, capsys, monkeyp
 
 def test_operator_commands_without_a_live_run_say_so(capsys, monkeypatch, tmp_path):
     monkeypatch.chdir(tmp_path)
-    assert main(["status"]) == 1
-    assert "no live run" in capsys.readouterr().err
-    assert main(["command", "pause", "--zenoh-connect", "tcp/127.0.0.1:1", "--timeout", "1"]) == 1
-    err = capsys.readouterr().err.strip()
-    assert "Traceback" not in err and "error" in err
+    for argv in (["status"], ["command", "pause"], ["target", "add", "--position", "1", "2", "3", "--deadline", "9"]):
+        assert main(argv) == 1
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "no live run" in err[0], err
+    (tmp_path / "logs").mkdir()
+    (tmp_path / "logs" / ".live.json").write_text('{"endpoint": "tcp/127.0.0.1:1", "pid": 1, "mission": "x"}')
+    assert main(["status", "--zenoh-connect", "bad endpoint"]) == 1
+    assert "Traceback" not in capsys.readouterr().err
 
 
 def test_connect_to_a_silent_vehicle_times_out_cleanly(capsys, monkeypatch, tmp_path):

@@ -2,9 +2,9 @@
 completed, no deadline missed with collaboration on, the JSON keys of design.md section 3 exactly,
 and `swarm replay --json` of the recording prints the same object.
 
-At the demo's own speed (x5, ~50 s): at x15-x20 on this shared 2-core machine under load, the agents'
-collaboration rounds (offer windows of 1 mission second = 50-70 ms of wall time) get starved and
-the result varies; the figures at x20 are bench/fleet.py's business."""
+At x8 (~30 s; the demo itself runs at x5): at x15-x20 on this shared 2-core machine under load, the
+agents' collaboration rounds (offer windows of 1 mission second = 50-70 ms of wall time) get
+starved and the result varies; the figures at x20 are bench/fleet.py's business."""
 from __future__ import annotations
 
 import json
@@ -18,7 +18,7 @@ KEYS = ["scenario", "vehicles", "targets", "targets_completed", "late_targets", 
 def test_demo_keeps_every_deadline_with_collaboration(tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)                   # logs/.live.json goes to this test's own folder
     mcap = str(tmp_path / "demo.mcap")
-    assert main(["demo", "--json", "--record", mcap]) == 0
+    assert main(["demo", "--json", "--speed", "8", "--record", mcap]) == 0
     out = capsys.readouterr().out.strip().splitlines()
     r = json.loads(out[-1])
     assert list(r) == KEYS
