@@ -84,19 +84,36 @@ def _bus_samples(path: str) -> tuple[Recording, list[tuple[int, str, Any]]]:
     return rec, out
 
 
-def _clock(samples: list[tuple[int, str, Any]]) -> Any:
-    """log_time (ns) -> mission seconds, a least-squares line through the transitions' (log, time)."""
+def _clock(samples: list[tuple[int, str, Any]]) -> tuple[Any, float]:
+    """(log_time ns -> mission seconds, mission seconds per wall second): a least-squares line
+    through the transitions' (log time, mission time)."""
     from swarmlink.collab_messages import Transition
 
     pts = [(lt / 1e9, m.time) for lt, _, m in samples if isinstance(m, Transition)]
     if len(pts) < 2:
         off = pts[0][1] - pts[0][0] if pts else 0.0
-        return lambda lt: lt / 1e9 + off
+        return (lambda lt: lt / 1e9 + off), 1.0
     n = len(pts)
     mx, my = sum(p[0] for p in pts) / n, sum(p[1] for p in pts) / n
     vx = sum((p[0] - mx) ** 2 for p in pts)
     b = sum((p[0] - mx) * (p[1] - my) for p in pts) / vx if vx > 0 else 1.0
-    return lambda lt: my + b * (lt / 1e9 - mx)
+    return (lambda lt: my + b * (lt / 1e9 - mx)), b
+
+
+def _agent_config(collaborate: bool, rate: float) -> Any:
+    """The FSM configuration the agents ran with: defaults, with the agent's own wall-clock floors
+    for an accelerated clock (vehicle_agent.agent.VehicleAgent._fsm_config) when it has them."""
+    from types import SimpleNamespace
+
+    from vehicle_agent.collab_fsm import Config
+
+    cfg = Config(collaborate=collaborate)
+    try:
+        from vehicle_agent.agent import VehicleAgent
+
+        return VehicleAgent._fsm_config(SimpleNamespace(cfg=cfg, rate=max(1.0, rate)))
+    except (ImportError, AttributeError, TypeError):
+        return cfg
 
 
 def check(path: str) -> CheckResult:
@@ -105,8 +122,8 @@ def check(path: str) -> CheckResult:
     from swarmlink.collab_messages import (Claims, HelpAck, HelpAward, HelpOffer, HelpRequest, TargetDone,
                                            TargetSkipped, Transition)
     from swarmlink.slackmeta import ALL_ACTIVITIES
-    from vehicle_agent.collab_fsm import (CollabFSM, CollabProtocolError, Config, Forecast, Owned, Quote,
-                                          WorkFinished, WorkInserted)
+    from vehicle_agent.collab_fsm import CollabFSM, CollabProtocolError, Forecast, Owned, Quote, WorkFinished, \
+        WorkInserted
 
     rec, samples = _bus_samples(path)
     res = CheckResult(recording=rec)
@@ -115,11 +132,12 @@ def check(path: str) -> CheckResult:
         res.notes.append("no scenario in the recording: nothing to check")
         return res
     targets = {t.id: t for t in sc.targets}
-    clock = _clock(samples)
+    clock, rate = _clock(samples)
     requests = {m.req_id: m for _, _, m in samples if isinstance(m, HelpRequest)}
     uavs = sorted({m.uav for _, _, m in samples if isinstance(m, (Transition, Claims))})
     run_info = rec.run_info()
     collaborate = run_info.get("collab", "true") != "false"
+    config = _agent_config(collaborate, rate)
     mission = sc.mission.name
     for u in uavs:
         mine = [(lt, k, m) for lt, k, m in samples if getattr(m, "uav", None) == u or
@@ -144,8 +162,12 @@ def check(path: str) -> CheckResult:
         owned = [Owned(t, e, targets[t].position, targets[t].deadline, ALL_ACTIVITIES)
                  for t, e in first_claims.owned if t in targets]
         quotes = {m.req_id: Quote(m.finish, m.detour) for _, _, m in mine if isinstance(m, HelpOffer) and m.helper == u}
-        fsm = CollabFSM(u, owned, lambda req, now: quotes.get(req.req_id), Config(collaborate=collaborate), boot=boot)
+        fsm = CollabFSM(u, owned, lambda req, now: quotes.get(req.req_id), config, boot=boot)
         inbox = bus_keys.collab_inbox(mission, u)[:-2]
+        awarded_to_u = {m.target for _, _, m in mine if isinstance(m, HelpAward) and m.helper == u}
+
+        def _in_protocol(t: int) -> bool:
+            return t in awarded_to_u            # taken over by a handover: the FSM adopts it itself
         replayed: list[Decision] = []
 
         def feed(ev: Any, now: float) -> None:
@@ -183,6 +205,12 @@ def check(path: str) -> CheckResult:
             if not heard:
                 continue
             take(fsm.poll(now))
+            if isinstance(m, Claims) and m.uav == u:
+                # work the agent got outside the protocol (a ground-station re-plan or added target
+                # rebuilds its FSM from the mission): adopt it as the agent did
+                for t, e in m.owned:
+                    if t not in fsm.owned and t not in fsm.closed and t in targets and not _in_protocol(t):
+                        fsm.owned[t] = Owned(t, e, targets[t].position, targets[t].deadline, ALL_ACTIVITIES)
             if isinstance(m, TargetDone) and m.uav == u and m.target in fsm.owned:
                 feed(WorkFinished(m.target), now)         # what made the agent publish it
             if isinstance(m, (HelpRequest, HelpOffer, HelpAward, HelpAck, TargetDone, TargetSkipped, Claims)):
