@@ -195,7 +195,7 @@ def _check_value(src: str, where: str, key: str, kind: str, v: Any) -> Any:
             raise bad(f"expected {{ lat = ..., lon = ..., alt = ... }}, got {v!r}")
         extra = set(v) - {"lat", "lon", "alt"}
         if extra:
-            raise bad(f"unknown key(s) {sorted(extra)} (expected lat, lon, alt)")
+            raise bad(f"unknown key(s) {sorted(extra)!r} (expected lat, lon, alt)")
         vals = {}
         for k in ("lat", "lon", "alt"):
             if k not in v:
@@ -207,6 +207,11 @@ def _check_value(src: str, where: str, key: str, kind: str, v: Any) -> Any:
     raise AssertionError(kind)
 
 
+def _show(name: str) -> str:
+    """A key from the file as it may appear in a one-line error: escaped unless plainly printable."""
+    return name if name.isprintable() and name.isascii() and "'" not in name else repr(name)[1:-1]
+
+
 def _table(src: str, table: str, index: int | None, entry: Any) -> dict[str, Any]:
     where = f"[{table}]" if index is None else f"[[{table}]] #{index + 1}"
     if not isinstance(entry, dict):
@@ -214,7 +219,7 @@ def _table(src: str, table: str, index: int | None, entry: Any) -> dict[str, Any
     schema = _SCHEMA[table]
     for k in entry:
         if k not in schema:
-            raise ScenarioError(src, f"{where} key '{k}'",
+            raise ScenarioError(src, f"{where} key '{_show(k)}'",
                                 f"unknown key (allowed: {', '.join(schema)})")
     out = {}
     for k, (kind, required) in schema.items():
@@ -230,7 +235,7 @@ def from_dict(doc: dict[str, Any], source: str = "<memory>") -> Scenario:
     src = source
     for k in doc:
         if k not in _SCHEMA:
-            raise ScenarioError(src, f"[{k}]", f"unknown table (allowed: {', '.join(_SCHEMA)})")
+            raise ScenarioError(src, f"[{_show(k)}]", f"unknown table (allowed: {', '.join(_SCHEMA)})")
     if "mission" not in doc:
         raise ScenarioError(src, "[mission]", "missing required table")
     for name in _ARRAYS:

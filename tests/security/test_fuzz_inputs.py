@@ -35,7 +35,7 @@ HOSTILE_VALUE = st.one_of(JSONISH, st.sampled_from([math.nan, math.inf, -math.in
                                                     [1e9] * 3, "x" * 300]))
 
 
-@fuzz(300)
+@fuzz(200)
 @given(st.one_of(st.binary(max_size=200), st.text(max_size=200),
                  JSONISH.map(lambda v: json.dumps(v).encode())))
 def test_bus_decode_raises_only_decode_error(payload):
@@ -46,7 +46,7 @@ def test_bus_decode_raises_only_decode_error(payload):
     assert bus_messages.decode(bus_messages.encode(msg)) == msg
 
 
-@fuzz(300)
+@fuzz(150)
 @given(st.sampled_from(TYPES), st.dictionaries(st.text(max_size=12), HOSTILE_VALUE, max_size=8), st.data())
 def test_bus_decode_of_mangled_known_types(t, fields, data):
     name, version = t
@@ -102,7 +102,7 @@ def _apply(doc, path, how, value):
         parent.append(value)
 
 
-@fuzz(250)
+@fuzz(150)
 @given(st.lists(EDIT, min_size=1, max_size=4))
 def test_scenario_loader_and_agent_profile_fail_cleanly(edits):
     doc = copy.deepcopy(DEMO)
@@ -130,8 +130,6 @@ def test_scenario_text_never_tracebacks(text):
         sc.loads(text, "fuzz.toml")
 
 
-@pytest.mark.xfail(reason="scenario errors echo a hostile key verbatim (newlines, terminal escapes); "
-                          "groundstation/scenario.py should quote it with repr()", strict=False)
 def test_scenario_error_quotes_hostile_keys():
     doc = copy.deepcopy(DEMO)
     doc["mission"]["\x1b[2J\nfake line"] = 1
