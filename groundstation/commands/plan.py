@@ -27,7 +27,8 @@ def register(p: argparse.ArgumentParser) -> None:
     p.add_argument("--solver", choices=SOLVERS, default="sa", help="sa | milp | list (default: sa)")
     p.add_argument("--seed", type=int, default=0, help="random seed of the annealer (default: 0)")
     p.add_argument("--time-limit", type=float, default=None, metavar="S",
-                   help="solver budget in seconds (default: scaled to the instance, 1.5 s for SN/demo)")
+                   help="solver budget in seconds (default: scaled to the instance; sa 1.5 s for SN/demo, "
+                        "milp 10 s)")
     p.add_argument("--max-iter", type=int, default=None, metavar="N",
                    help="stop the annealer after N moves instead of a time budget (reproducible)")
     p.add_argument("--alpha", type=float, default=1.0, help="weighted: weight of total tardiness (s)")
@@ -68,7 +69,7 @@ def run(args: argparse.Namespace) -> int:
         raise CliError(f"{args.scenario}: no targets to plan", 2)
     if args.time_limit is not None and args.time_limit <= 0:
         raise CliError(f"--time-limit must be positive, got {args.time_limit}", 2)
-    budget = args.time_limit if args.time_limit is not None else default_budget(len(sc.targets))
+    budget = args.time_limit if args.time_limit is not None else default_budget(len(sc.targets), args.solver)
     print(f"swarm plan: {sc.mission.name}: {len(sc.targets)} targets, {len(sc.uavs)} UAVs, "
           f"{len(sc.obstacles)} obstacles; solver {args.solver}, objective {args.objective}"
           + ("" if args.solver == "list" else f", budget {budget:g} s"), file=sys.stderr)

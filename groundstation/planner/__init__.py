@@ -28,9 +28,10 @@ DEFAULT_BETA = 0.1     # weighted cost: 1 m of flight weighs 0.1 s of lateness
 DEFAULT_GAMMA = 0.5    # weighted cost: 1 s of flexibility is worth 0.5 s of lateness
 
 
-def default_budget(n_targets: int) -> float:
-    """Seconds the anytime solvers get when the caller gives no --time-limit."""
-    return float(min(20.0, max(1.5, 1.0 + 0.02 * n_targets)))
+def default_budget(n_targets: int, solver: str = "sa") -> float:
+    """Seconds a solver gets when the caller gives no --time-limit (the MILP gets at least 10 s)."""
+    sa = float(min(20.0, max(1.5, 1.0 + 0.02 * n_targets)))
+    return max(10.0, 2 * sa) if solver == "milp" else sa
 
 
 def plan(scenario: Scenario, objective: str = "time", solver: str = "sa", seed: int = 0,
@@ -62,7 +63,7 @@ def solve(inst: Instance, objective: str = "time", solver: str = "sa", seed: int
                         status="heuristic", **kw)
     if solver == "milp":
         from groundstation.planner.milp import solve_milp
-        limit = time_limit if time_limit is not None else max(10.0, 2 * default_budget(inst.n))
+        limit = time_limit if time_limit is not None else default_budget(inst.n, "milp")
         res = solve_milp(inst, objective, alpha=alpha, beta=beta, gamma=gamma, time_limit=limit)
         return evaluate(inst, res.routes, res.waits, solver="milp", runtime_s=time.perf_counter() - t0,
                         gap=res.gap, status=res.status, iterations=res.nodes, best_at=0, **kw)
