@@ -74,11 +74,14 @@ class HelpAck:
 
 @message("target_done", 1)
 class TargetDone:
+    """Work at a target finished. recovered: reported by an agent restarted after the fact, which
+    read from its mission that the work was done but not when (late is then unknown, False)."""
     uav: int
     target: int
     epoch: int
     late: bool
     time: float = 0.0
+    recovered: bool = False
 
 
 @message("target_skipped", 1)

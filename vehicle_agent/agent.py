@@ -19,6 +19,7 @@ import math
 import threading
 import time
 import uuid
+from collections import deque
 from dataclasses import replace
 from typing import Any
 
@@ -55,6 +56,8 @@ class VehicleAgent:
         self.uav = profile.uav if profile else int(uav)
         self.mission = profile.mission if profile else str(mission)
         self.cfg = replace(config or Config(), collaborate=collab and (config or Config()).collaborate)
+        self.rate = 1.0                        # sim seconds per wall second (accelerated emulators > 1)
+        self._rate_samples: deque = deque()
         self.conn = Connection(mavlink_address, sysid=self.uav, compid=COMPID) \
             if isinstance(mavlink_address, str) else mavlink_address
         self.link = Link(self.uav, COMPID, mav_type=mavlink.MAV_TYPE_ONBOARD_CONTROLLER)
@@ -98,6 +101,7 @@ class VehicleAgent:
         self._last_pub = -1e9
         self._last_pub_wall = 0.0
         self._last_forecast = -1e9
+        self._last_forecast_wall = -1e9
         self.errors = 0
         self.transitions: list = []            # every Transition, for tests and reports
         self._stop = threading.Event()
@@ -163,8 +167,10 @@ class VehicleAgent:
         self._track(now)
         if self.fsm is not None:
             self._act(self.fsm.poll(now), now)
-            if now - self._last_pub >= self.publish_period and wall - self._last_pub_wall >= 0.01:
+            # every publish_period of sim time, but at most 10 times per wall second
+            if now - self._last_pub >= self.publish_period and wall - self._last_pub_wall >= 0.1:
                 self._last_pub, self._last_pub_wall = now, wall
+                self.fsm.cfg = self._fsm_config()          # follows the measured sim rate
                 self._publish_state(now)
 
     # -- MAVLink -------------------------------------------------------------------------------
@@ -174,6 +180,7 @@ class VehicleAgent:
         t = msg.get_type()
         if t == "GLOBAL_POSITION_INT":
             self.sim_s, self._sim_wall = msg.time_boot_ms / 1000.0, self.wall()
+            self._measure_rate()
             if self.p is not None:
                 o = self.p.origin
                 e, n, _ = geodetic_to_enu(msg.lat / 1e7, msg.lon / 1e7, o[2], *o)
@@ -272,9 +279,29 @@ class VehicleAgent:
         seq = max(self.seq, 0)
         owned = [Owned(v.target, v.meta.version, v.position, v.meta.deadline, v.meta.activities)
                  for v in predict.coming(sched, seq)]
-        self.fsm = CollabFSM(self.uav, owned, self._estimate, self.cfg, boot=uuid.uuid4().hex[:6])
-        self._finished = {v.target for v in sched.visits if v.waypoint_seq < seq}
+        passed = [(v.target, v.meta.version) for v in sched.visits if v.waypoint_seq < seq]
+        self.fsm = CollabFSM(self.uav, owned, self._estimate, self._fsm_config(), boot=uuid.uuid4().hex[:6],
+                             passed=passed)
+        self._finished = {t for t, _ in passed}
         log.info("agent %s: mission of %d items, %d targets to do", self.uav, len(items), len(owned))
+
+    def _measure_rate(self) -> None:
+        """Sim seconds per wall second over the last ~2 wall s (1 on a real vehicle)."""
+        q = self._rate_samples
+        q.append((self._sim_wall, self.sim_s))
+        while len(q) > 2 and q[-1][0] - q[0][0] > 2.0:
+            q.popleft()
+        dw, ds = q[-1][0] - q[0][0], q[-1][1] - q[0][1]
+        if dw >= 0.5:
+            self.rate = min(1000.0, max(1.0, ds / dw))
+
+    def _fsm_config(self) -> Config:
+        """The FSM's timers are in sim seconds; those that wait for IO (bus round trips, a mission
+        upload) get wall-clock floors, so an accelerated emulator does not outrun the network."""
+        c, x = self.cfg, self.rate
+        return replace(c, award_retry=max(c.award_retry, 0.05 * x), offer_valid=max(c.offer_valid, 2.0 * x),
+                       award_timeout=max(c.award_timeout, 3.0 * x), insert_timeout=max(c.insert_timeout, 10.0 * x),
+                       peer_dead_after=max(c.peer_dead_after, 1.5 * x), offer_window=max(c.offer_window, 0.05 * x))
 
     def _watch_stall(self, speed: float) -> None:
         """Stuck while it should be flying to a target (e.g. avoiding something): time it."""
@@ -300,10 +327,12 @@ class VehicleAgent:
         now = self.mission_time() or 0.0
         pr = self._progress(now)
         cur = self.schedule.at_seq(pr.seq)
-        if self._holding() and not (isinstance(a, RemoveWork) and cur is not None and cur.target == a.target):
-            return                       # an upload restarts the hold it is in: wait for it to end
         self._edits.pop(0)
         s, now_target = self.schedule, None
+        if self._holding() and cur is not None and pr.seq == cur.waypoint_seq:
+            # an autopilot re-runs its current item after an upload: write only the hold still to go
+            left = max(0.1, cur.hold - (now - self.hold_since))
+            s = replace(s, visits=tuple(replace(v, hold=left) if v is cur else v for v in s.visits))
         if isinstance(a, InsertWork):
             present = [v for v in predict.coming(s, pr.seq) if v.target == a.target]
             if present:
@@ -350,7 +379,7 @@ class VehicleAgent:
 
     # -- FSM -----------------------------------------------------------------------------------
     def _estimate(self, req, now: float):
-        if self.schedule is None or self.position is None or self._holding() or not self.link_ok:
+        if self.schedule is None or self.position is None or not self.link_ok:
             return None
         q = predict.quote(self.p, self.schedule, self._progress(now), req, min(0.0, self.cfg.risk_margin))
         return None if q is None else Quote(finish=q[0], detour=q[1])
@@ -362,8 +391,8 @@ class VehicleAgent:
                 self._finished.add(v.target)
                 if v.target in self.fsm.owned:
                     self._act(self.fsm.handle(WorkFinished(v.target), now), now)
-        if now - self._last_forecast >= 0.2:
-            self._last_forecast = now
+        if now - self._last_forecast >= 0.2 and self.wall() - self._last_forecast_wall >= 0.05:
+            self._last_forecast, self._last_forecast_wall = now, self.wall()
             ends = tuple(e for e in predict.forecast(self.p, s, self._progress(now)) if e[0] in self.fsm.owned)
             self._act(self.fsm.handle(Forecast(ends), now), now)
 

@@ -164,11 +164,15 @@ class _Watch:                # a target handed over: followed until it is closed
 
 class CollabFSM:
     def __init__(self, uav: int, owned: Iterable[Owned], estimator: Estimator, config: Config = Config(),
-                 boot: str = "0"):
+                 boot: str = "0", passed: Iterable[tuple[int, int]] = ()):
+        """passed: (target, epoch) of visits the mission shows already flown when this FSM starts (a
+        restart): closed now, and reported done (recovered) unless a peer's claims show it knew."""
         self.uav, self.cfg, self.estimator, self.boot = uav, config, estimator, boot
         self.state = N
         self.owned: dict[int, Owned] = {o.target: o for o in owned}
-        self.closed: set[int] = set()        # done or skipped, by anyone
+        self._unreported: dict[int, int] = dict(passed)
+        self._report_at: float | None = None
+        self.closed: set[int] = set(self._unreported)   # done or skipped, by anyone
         self.late: dict[int, float] = {}     # policy "continue" applied: no requests for these until then
         self.forecast: dict[int, tuple[float, int]] = {}
         self.taken = {o.target for o in self.owned.values() if o.epoch > 0}   # received from peers: no margin
@@ -205,6 +209,13 @@ class CollabFSM:
             if now - w.confirmed > self.cfg.peer_dead_after:
                 del self._watch[t]
                 self._take(replace(w.owned, epoch=w.epoch + 1), "reclaim", now, f"helper {w.helper} silent")
+        if self._unreported:
+            if self._report_at is None:
+                self._report_at = now + self.cfg.peer_dead_after     # time to hear who already knows
+            elif now >= self._report_at:
+                for t, e in sorted(self._unreported.items()):
+                    self._out.append(TargetDone(uav=self.uav, target=t, epoch=e, late=False, time=now, recovered=True))
+                self._unreported.clear()
         return self._flush()
 
     def claims(self, now: float) -> Claims:
@@ -251,6 +262,7 @@ class CollabFSM:
         if self.state is AW and c.uav == self._award.helper and claimed.get(self._award.target, -1) >= self._award.epoch:
             self._handed_over(now, "claims")
         for t in c.closed:
+            self._unreported.pop(t, None)
             self._closed_by_peer(t, now)
         for t, e, frm, act, x, y, z, dl in c.taken:     # work it took from us: watch it (again, after a restart)
             if frm == self.uav and t not in self._watch and t not in self.owned and t not in self.closed:

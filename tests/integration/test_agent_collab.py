@@ -129,7 +129,8 @@ def fly(collab: bool, bus_loss: float = 0.0, sim_limit: float = 160.0, restart_h
         with lock:
             if isinstance(m, TargetDone):
                 done.setdefault(m.target, m)
-                seen["done_count"][m.target] = seen["done_count"].get(m.target, 0) + 1
+                if not m.recovered:          # a restarted agent's re-report of work done before it started
+                    seen["done_count"][m.target] = seen["done_count"].get(m.target, 0) + 1
             elif isinstance(m, HelpRequest):
                 seen["requests"] += 1
             elif isinstance(m, HelpAck) and m.accepted:
