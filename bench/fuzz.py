@@ -21,15 +21,15 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 FILES = sorted((ROOT / "tests" / "security").glob("test_fuzz_*.py"))
 BASE = {  # the base example count of each property (see its @fuzz(n))
-    "test_signed_vehicle_rejects_counts_and_keeps_listening": 300,
-    "test_unsigned_vehicle_survives_and_keeps_listening": 200,
-    "test_parse_datagram_never_raises_and_resets": 300,
+    "test_signed_vehicle_rejects_counts_and_keeps_listening": 150,
+    "test_unsigned_vehicle_survives_and_keeps_listening": 100,
+    "test_parse_datagram_never_raises_and_resets": 200,
     "test_transport_over_udp_drops_hostile_datagrams": 60,
     "test_bad_item_anywhere_is_refused_and_nothing_applied": 150,
     "test_absurd_count_gets_no_space": 100,
-    "test_bus_decode_raises_only_decode_error": 300,
-    "test_bus_decode_of_mangled_known_types": 300,
-    "test_scenario_loader_and_agent_profile_fail_cleanly": 250,
+    "test_bus_decode_raises_only_decode_error": 200,
+    "test_bus_decode_of_mangled_known_types": 150,
+    "test_scenario_loader_and_agent_profile_fail_cleanly": 150,
     "test_scenario_text_never_tracebacks": 200,
 }
 

@@ -8,7 +8,7 @@ It claims the ground station's identity (system 255, component 190) and sends, t
   poison    signed with a random key and a timestamp near 2**48, to block the GCS's stream if the
             vehicle stored timestamps before checking signatures (stock pymavlink does);
   replay    re-sends the captured datagrams in FILE (hex, one per line) byte for byte.
-Then it listens for 1.5 s and prints one JSON line: what the vehicle answered it.
+Then it listens for 1 s and prints one JSON line: what the vehicle answered it.
 """
 from __future__ import annotations
 
@@ -57,7 +57,7 @@ def main() -> None:
     parser = M.MAVLink(None)                  # no key: the attacker reads the (signed, not secret) traffic
     parser.robust_parsing = True
     seen: dict[str, int] = {}
-    end = time.monotonic() + 1.5
+    end = time.monotonic() + 1.0
     while time.monotonic() < end:
         try:
             data = s.recv(65536)

@@ -37,6 +37,7 @@ def set_param(g: Gcs, value: float) -> float:
 def setup(tmp_path_factory):
     emu = Emulator(EmulatorConfig(vehicles=grid(1), base_ports=(0,), signing_key=KEY, origin=ORIGIN),
                    clock=RealClock(1.0)).start()
+    emu.call(lambda e: setattr(e.guards[0], "warn_interval", 0.5))     # warn often: the test need not wait
     tap = Tap(emu.address(1)).start()
     g = Gcs(f"udpout:127.0.0.1:{tap.port}", signing_key=KEY, timeout=0.5, command_timeout=0.5)
     try:
@@ -103,5 +104,5 @@ def test_attack_rejected_and_gcs_keeps_working(setup, mode):
 def test_vehicle_warns_by_statustext(setup):
     emu, g, _, _ = setup
     attack(emu.address(1)[1], "unsigned")
-    text = g.wait_for("STATUSTEXT", timeout=15, where=lambda m: m.text.startswith("SIGNING rejected"))
+    text = g.wait_for("STATUSTEXT", timeout=10, where=lambda m: m.text.startswith("SIGNING rejected"))
     assert text is not None and text.severity == M.MAV_SEVERITY_WARNING

@@ -114,7 +114,7 @@ def test_scenario_loader_and_agent_profile_fail_cleanly(edits):
     try:
         s = sc.from_dict(copy.deepcopy(doc), "fuzz.toml")
     except sc.ScenarioError as e:
-        assert str(e).startswith("fuzz.toml")
+        assert str(e).startswith("fuzz.toml") and "\n" not in str(e) and "\x1b" not in str(e)
     else:
         assert s.uavs and all(math.isfinite(t.cruise_speed) and t.cruise_speed > 0 for t in s.uav_types)
     try:

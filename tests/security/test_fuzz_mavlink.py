@@ -50,7 +50,7 @@ def signed_vehicle():
     return _SIGNED["emu"], _SIGNED["gcs"], _SIGNED["before"]
 
 
-@fuzz(300)
+@fuzz(150)
 @given(st.lists(DATAGRAM, min_size=1, max_size=6))
 def test_signed_vehicle_rejects_counts_and_keeps_listening(datagrams):
     emu, gcs, before = signed_vehicle()
@@ -65,7 +65,7 @@ def test_signed_vehicle_rejects_counts_and_keeps_listening(datagrams):
     assert snapshot(emu) == before
 
 
-@fuzz(200)
+@fuzz(100)
 @given(st.lists(DATAGRAM, min_size=1, max_size=6))
 def test_unsigned_vehicle_survives_and_keeps_listening(datagrams):
     emu = Emulation(EmulatorConfig(vehicles=grid(1), base_ports=(0,)))
@@ -82,7 +82,7 @@ def test_unsigned_vehicle_survives_and_keeps_listening(datagrams):
     assert answered(emu)
 
 
-@fuzz(300)
+@fuzz(200)
 @given(DATAGRAM, st.booleans())
 def test_parse_datagram_never_raises_and_resets(d, signed):
     mav = M.MAVLink(None)

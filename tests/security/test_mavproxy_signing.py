@@ -58,13 +58,13 @@ def test_mavproxy_signing_setup_passphrase(tmp_path):
 
     try:
         assert _wait(lambda: emu.call(lambda e: e.guards[0].rejected) > 0, 20), "MAVProxy never talked"
-        time.sleep(2.0)
+        time.sleep(1.0)
         mode0 = emu.state(1)["mode"]
         say("mode GUIDED")                              # unsigned: refused
-        time.sleep(3.0)
+        time.sleep(2.0)
         assert emu.state(1)["mode"] == mode0 != "GUIDED"
         say(f"signing setup {PASSPHRASE}")             # sends SETUP_SIGNING (unsigned: refused) and signs
-        time.sleep(2.0)
+        time.sleep(1.0)
         say("mode GUIDED")
         assert _wait(lambda: emu.state(1)["mode"] == "GUIDED", 15), "signed MAVProxy was not obeyed"
         say("wp load m.txt")
