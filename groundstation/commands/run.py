@@ -50,6 +50,8 @@ def add_options(p: argparse.ArgumentParser, speed: float, seed: int = 0) -> None
     p.add_argument("--horizon", type=float, metavar="S", help="stop after S mission seconds "
                    "(default 1.5 x the latest deadline + 60)")
     p.add_argument("--signing-key", metavar="FILE", help="sign MAVLink 2 with this key (see `swarm keys new`)")
+    p.add_argument("--signing-passphrase", metavar="TEXT", help="the same with key SHA-256(TEXT), as MAVProxy's "
+                   "`signing setup TEXT`")
     p.add_argument("-v", "--verbose", action="store_true", help="log the runtime's decisions to stderr")
 
 
@@ -111,10 +113,8 @@ def execute(args: argparse.Namespace, scenario_path: str, human_intro: str | Non
     connect = parse_connect(args.connect)
     if args.zenoh_connect and not connect:
         raise CliError("--zenoh-connect needs --connect (the embedded run hosts its own bus)", 2)
-    key = None
-    if args.signing_key:
-        from groundstation.commands.mission import load_key
-        key = load_key(args.signing_key)
+    from groundstation.commands.mission import signing_key
+    key = signing_key(args)            # --signing-key FILE or --signing-passphrase TEXT
     s = sc.load(scenario_path)
     view = LiveView(sys.stderr)
     if human_intro:
