@@ -87,8 +87,8 @@ def main() -> None:
                      disturbances=[Disturbance(uav=2, at=40.0, kind="hold", duration=60.0)]),
         # Analogues of the paper's SN1-SN5: two heterogeneous UAVs, 3/4/5/10/12 targets.
         "sn1": make("sn1", seed=101, n_uavs=2, n_targets=3, size=200.0, type_cycle=["fast", "heavy"], stretch=1.5),
-        "sn2": make("sn2", seed=102, n_uavs=2, n_targets=4, size=250.0, type_cycle=["fast", "heavy"], stretch=1.5),
-        "sn3": make("sn3", seed=103, n_uavs=2, n_targets=5, size=300.0, type_cycle=["fast", "heavy"], stretch=1.5),
+        "sn2": make("sn2", seed=102, n_uavs=2, n_targets=4, size=250.0, type_cycle=["fast", "heavy"], stretch=2.25),
+        "sn3": make("sn3", seed=103, n_uavs=2, n_targets=5, size=300.0, type_cycle=["fast", "heavy"], stretch=2.25),
         "sn4": make("sn4", seed=104, n_uavs=2, n_targets=10, size=400.0, type_cycle=["fast", "heavy"], stretch=1.5,
                     obstacles=[Obstacle(min=(150.0, 150.0, 0.0), max=(250.0, 250.0, 60.0))]),
         "sn5": make("sn5", seed=105, n_uavs=2, n_targets=12, size=400.0, type_cycle=["fast", "heavy"], stretch=1.5,
