@@ -37,6 +37,7 @@ from swarmlink.record_summary import RunTally
 
 log = logging.getLogger("groundstation.fleet")
 AUTO, GUIDED = MODE["AUTO"], MODE["GUIDED"]
+PLAN_REPEAT = 2.0          # wall s between re-publications of the plan while some agent is not heard yet
 
 
 class FleetError(Exception):
@@ -112,6 +113,7 @@ class Fleet(MissionEdits):
         self.epochs: dict[int, int] = {}
         self.next_target_id = max(self.deadlines, default=0) + 1
         self._last_status = 0.0
+        self._plan_sent = 0.0
         self.timeline: dict[str, float] = {}   # phase -> wall seconds since the runtime was created
         self.run_extra: dict = {}          # the recording's run metadata extras (re-written if targets are added)
         self.ops = None
@@ -150,6 +152,9 @@ class Fleet(MissionEdits):
         if self.ops is not None:
             self.ops.poll()
         now = self.wall()
+        if self.state == "flying" and now - self._plan_sent >= PLAN_REPEAT and self.bus is not None \
+                and any(not v.agent_state for v in self.alive()):
+            self.publish_plan()                # an agent not heard yet may have missed it (puts are not kept)
         if now - self._last_status >= self.opt.status_period:
             self._last_status = now
             if self.ops is not None:
@@ -220,6 +225,7 @@ class Fleet(MissionEdits):
             for vis in v.tracker.schedule.visits:
                 self.epochs[vis.target] = max(self.epochs.get(vis.target, 0), vis.meta.version)
         self._mark("verified")
+        self.publish_plan()                    # early: agents started without a scenario learn it here
 
     def take_off(self) -> None:
         """GUIDED, arm, take off to the start altitude: all vehicles at once; wait until all are up."""
@@ -251,12 +257,25 @@ class Fleet(MissionEdits):
         self._commands(cmds, "mission start (AUTO)", 30 + 0.05 * len(cmds))
         self.state = "flying"
         self._mark("started")
-        if self.bus is not None:
-            from swarmlink import bus_keys
-            from swarmlink.bus_messages import GcsPlan
-            plan = dict(self.plan.to_dict(), mission_start=self.start_sim,
-                        mission_start_by_uav={str(v.uav): v.start_sim for v in self.vehicles.values()})
+        self.publish_plan()
+
+    def publish_plan(self) -> None:
+        """The gcs_plan message the agents read (missionplan.plan_message: plan, scenario document,
+        mission start in the vehicles' clock - per UAV too, for vehicles that booted apart)."""
+        if self.bus is None:
+            return
+        from groundstation.missionplan import plan_message
+        from swarmlink import bus_keys
+        from swarmlink.bus_messages import GcsPlan
+        self._plan_sent = self.wall()
+        plan = plan_message(self.scenario, self.plan, self.start_sim)
+        if self.start_sim is not None:
+            plan["mission_start_by_uav"] = {str(v.uav): v.start_sim for v in self.vehicles.values()
+                                            if v.start_sim is not None}
+        try:
             self.bus.publish(bus_keys.gcs(self.scenario.mission.name, "plan"), GcsPlan(plan=plan, time=0.0))
+        except Exception as e:                 # the plan also travels in every mission: never fatal
+            log.warning("could not publish the plan: %s", e)
 
     def horizon(self) -> float:
         if self.opt.horizon is not None:
