@@ -43,7 +43,7 @@ def fly(scenario: Scenario, *, speed: float = 1.0, collab: bool = True, record: 
         on_fleet: Callable[[Fleet], None] | None = None, on_status: Callable[[Fleet], None] | None = None,
         on_phase: Callable[[str], None] | None = None, info: RunInfo | None = None,
         agent_config: Any = None, objective: str = "time", plan_iterations: int | None = None,
-        connect_timeout: float = 15.0) -> dict:
+        connect_timeout: float = 15.0, zenoh_secure: str | None = None) -> dict:
     from groundstation.planner import plan as make_plan
     from swarmlink.recorder import Recorder
 
@@ -75,7 +75,11 @@ def fly(scenario: Scenario, *, speed: float = 1.0, collab: bool = True, record: 
             from swarmlink.bus import Bus
             from swarmlink.bus_config import BusConfig, open_hub, open_session
             addresses = connect
-            if zenoh_connect:
+            if zenoh_connect and zenoh_secure:      # a `swarm router --secure` bus, as identity "gcs"
+                from swarmlink.bus_secure import open_client
+                bus = Bus(open_client(zenoh_secure, "gcs", zenoh_connect), name="gcs")
+                endpoint = zenoh_connect
+            elif zenoh_connect:
                 bus = Bus.open(BusConfig.client(zenoh_connect), name="gcs")
                 endpoint = zenoh_connect
             else:
