@@ -50,6 +50,8 @@ def add_options(p: argparse.ArgumentParser, speed: float, seed: int = 0) -> None
     p.add_argument("--horizon", type=float, metavar="S", help="stop after S mission seconds "
                    "(default 1.5 x the latest deadline + 60)")
     p.add_argument("--signing-key", metavar="FILE", help="sign MAVLink 2 with this key (see `swarm keys new`)")
+    p.add_argument("--zenoh-secure", metavar="DIR", help="with --zenoh-connect tls/HOST:PORT: join a `swarm router "
+                   "--secure DIR` bus as identity gcs")
     p.add_argument("--signing-passphrase", metavar="TEXT", help="the same with key SHA-256(TEXT), as MAVProxy's "
                    "`signing setup TEXT`")
     p.add_argument("-v", "--verbose", action="store_true", help="log the runtime's decisions to stderr")
@@ -113,6 +115,8 @@ def execute(args: argparse.Namespace, scenario_path: str, human_intro: str | Non
     connect = parse_connect(args.connect)
     if args.zenoh_connect and not connect:
         raise CliError("--zenoh-connect needs --connect (the embedded run hosts its own bus)", 2)
+    if args.zenoh_secure and not args.zenoh_connect:
+        raise CliError("--zenoh-secure needs --zenoh-connect tls/HOST:PORT (a `swarm router --secure` bus)", 2)
     from groundstation.commands.mission import signing_key
     key = signing_key(args)            # --signing-key FILE or --signing-passphrase TEXT
     s = sc.load(scenario_path)
@@ -123,6 +127,7 @@ def execute(args: argparse.Namespace, scenario_path: str, human_intro: str | Non
     try:
         result = fly(s, speed=args.speed, collab=not args.no_collab, record=args.record, seed=args.seed,
                      connect=connect, zenoh_connect=args.zenoh_connect, zenoh_listen=args.zenoh_listen,
+                     zenoh_secure=args.zenoh_secure,
                      horizon=args.horizon, signing_key=key, plan_iterations=args.plan_iterations,
                      objective=args.objective, connect_timeout=args.connect_timeout,
                      on_status=lambda f: view.update(status_snapshot(f)), on_phase=view.message, info=info)
