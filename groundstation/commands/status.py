@@ -16,6 +16,8 @@ def add_bus_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--zenoh-connect", metavar="ENDPOINT", help="the live run's bus (default: from logs/.live.json)")
     p.add_argument("--mission", help="mission name (default: from logs/.live.json, else 'demo')")
     p.add_argument("--timeout", type=float, default=5.0, metavar="S", help="how long to wait for the run (5 s)")
+    p.add_argument("--zenoh-secure", metavar="DIR", help="the run is on a `swarm router --secure DIR` bus: join it "
+                   "as identity observer (status) or operator (command, target)")
 
 
 def register(p: argparse.ArgumentParser) -> None:
@@ -36,6 +38,10 @@ def open_live(args):
         raise CliError("no live run found (logs/.live.json): start `swarm run` or give --zenoh-connect ENDPOINT")
     mission = args.mission or (live or {}).get("mission") or "demo"
     try:
+        if getattr(args, "zenoh_secure", None):
+            from swarmlink.bus_secure import open_client
+            who = "observer" if args.command == "status" else "operator"
+            return Bus(open_client(args.zenoh_secure, who, endpoint), name=who), mission
         return Bus.open(BusConfig.client(endpoint), name="operator"), mission
     except BusConfigError as e:
         raise CliError(f"{e} (is the run still going?)") from None
