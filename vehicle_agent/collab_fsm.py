@@ -166,13 +166,14 @@ class CollabFSM:
     def __init__(self, uav: int, owned: Iterable[Owned], estimator: Estimator, config: Config = Config(),
                  boot: str = "0", passed: Iterable[tuple[int, int]] = ()):
         """passed: (target, epoch) of visits the mission shows already flown when this FSM starts (a
-        restart): closed now, and reported done (recovered) unless a peer's claims show it knew."""
+        restart): reported done (recovered) unless a peer's claims show it knew already (they are not
+        in our own claims before that, or they would tell the peers and silence the report)."""
         self.uav, self.cfg, self.estimator, self.boot = uav, config, estimator, boot
         self.state = N
         self.owned: dict[int, Owned] = {o.target: o for o in owned}
         self._unreported: dict[int, int] = dict(passed)
         self._report_at: float | None = None
-        self.closed: set[int] = set(self._unreported)   # done or skipped, by anyone
+        self.closed: set[int] = set()        # done or skipped, by anyone (the passed ones once reported)
         self.late: dict[int, float] = {}     # policy "continue" applied: no requests for these until then
         self.forecast: dict[int, tuple[float, int]] = {}
         self.taken = {o.target for o in self.owned.values() if o.epoch > 0}   # received from peers: no margin
@@ -215,6 +216,7 @@ class CollabFSM:
             elif now >= self._report_at:
                 for t, e in sorted(self._unreported.items()):
                     self._out.append(TargetDone(uav=self.uav, target=t, epoch=e, late=False, time=now, recovered=True))
+                    self.closed.add(t)
                 self._unreported.clear()
         return self._flush()
 

@@ -356,10 +356,10 @@ def test_restarted_requester_watches_work_it_gave_away_from_the_helpers_claims()
 
 def test_restarted_agent_reports_work_its_mission_shows_done_unless_peers_knew():
     fsm = CollabFSM(2, [], lambda r, n: None, passed=[(3, 0), (4, 1)])
-    assert fsm.claims(0.0).closed == (3, 4)
+    assert fsm.claims(0.0).closed == ()                           # not before it is reported
     assert fsm.poll(10.0) == []
     fsm.handle(Claims(1, (), (3,)), 11.0)                        # a peer heard target 3 done
     assert fsm.poll(14.9) == []
     done = one(fsm.poll(15.0), TargetDone)
     assert (done.target, done.epoch, done.recovered) == (4, 1, True)
-    assert fsm.poll(30.0) == []
+    assert fsm.poll(30.0) == [] and fsm.claims(30.0).closed == (3, 4)
