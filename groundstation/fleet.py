@@ -73,6 +73,7 @@ class Vehicle:
     agent_state: str = ""
     slack: float | None = None
     want_download: bool = False
+    last_hb_mt: float = 0.0            # the run's mission time at its last heartbeat (lost detection)
 
     def mission_time(self) -> float | None:
         s = self.link.sim_now()
@@ -114,6 +115,7 @@ class Fleet(MissionEdits):
         self.next_target_id = max(self.deadlines, default=0) + 1
         self._last_status = 0.0
         self._plan_sent = 0.0
+        self._mt = 0.0                          # last mission time computed (mission_time())
         self.timeline: dict[str, float] = {}   # phase -> wall seconds since the runtime was created
         self.run_extra: dict = {}          # the recording's run metadata extras (re-written if targets are added)
         self.ops = None
@@ -129,10 +131,14 @@ class Fleet(MissionEdits):
             self.tally.add(record_events.validate(kind, fields))
 
     def mission_time(self) -> float:
+        """The run's mission time: the furthest of the linked vehicles' own clocks since their start
+        (vehicles that booted at different times each count from their own mission-start reading)."""
         if self.start_sim is None:
             return 0.0
-        s = self.io.sim_now()
-        return 0.0 if s is None else max(0.0, s - self.start_sim)
+        ts = [t for t in (v.mission_time() for v in self.vehicles.values() if not v.lost) if t is not None]
+        if ts:
+            self._mt = max(self._mt, max(ts))
+        return max(0.0, self._mt)
 
     def say(self, text: str, level: str = "info") -> None:
         log.info(text)
@@ -338,7 +344,9 @@ class Fleet(MissionEdits):
         if t is None:
             return
         kind = msg.get_type()
-        if kind == "MISSION_ITEM_REACHED":
+        if kind == "HEARTBEAT":
+            v.last_hb_mt = self._mt
+        elif kind == "MISSION_ITEM_REACHED":
             self._record(v, v.tracker.reached(msg.seq, t))
         elif kind == "MISSION_CURRENT":
             if v.op is None and v.items and msg.total != len(v.items):

@@ -28,14 +28,14 @@ GLOBAL_ITERATIONS = 4000   # annealing steps of the whole re-plan (deterministic
 
 class MissionEdits:
     def _check_links(self) -> None:
-        fleet_sim = self.io.sim_now()
+        mt = self.mission_time()                # the others' clocks keep going while one is silent
         now = self.wall()
         for v in self.vehicles.values():
             lk = v.link
             if lk.last_hb_wall is None:
                 continue
             silent_wall = now - lk.last_hb_wall
-            silent_sim = (fleet_sim - lk.last_hb_sim) if fleet_sim is not None and lk.last_hb_sim is not None else 0
+            silent_sim = mt - v.last_hb_mt if self.start_sim is not None else 0.0
             if not v.lost and silent_wall > 0.3 and (silent_sim > self.opt.lost_after
                                                      or silent_wall > self.opt.lost_after / self.opt.speed + 2.0):
                 self._lost(v)
