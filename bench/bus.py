@@ -260,7 +260,7 @@ def main() -> int:
         if True:
             rounds = a.rounds if n <= 50 else max(10, a.rounds // 2)
             # each configuration in a fresh process: a saturated one must not slow the next
-            out = subprocess.run([sys.executable, __file__, "--one", f"{n},{int(addressed)},{rounds},{a.window}"],
+            out = subprocess.run([sys.executable, __file__, "--one", f"{n},{int(addressed)},{rounds},{window}"],
                                  capture_output=True, text=True, timeout=600)
             try:
                 r = json.loads(out.stdout.strip().splitlines()[-1])
