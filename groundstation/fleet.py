@@ -53,6 +53,7 @@ class FleetOptions:
     horizon: float | None = None       # mission seconds after which the run stops (default from deadlines)
     status_period: float = 0.25        # wall seconds between status publications / view refreshes
     takeoff: bool = True               # GUIDED take-off before AUTO (False: AUTO from the ground)
+    window: int = 64                   # mission transfers in flight at once
 
 
 @dataclass
@@ -201,25 +202,42 @@ class Fleet(MissionEdits):
             self.event("link", time=0.0, uav=v.uav, state="up")
         self._mark("connected")
 
+    def _windowed(self, start_op, uavs: list[int], what: str) -> dict:
+        """Run one mission operation per vehicle, at most `opt.window` in flight (a 250-vehicle burst
+        would starve the loops on two cores into protocol timeouts); returns {uav: finished op}."""
+        queue, running, done = list(uavs), {}, {}
+
+        def advance() -> bool:
+            for u in [u for u, op in running.items() if op.done]:
+                done[u] = running.pop(u)
+            while queue and len(running) < self.opt.window:
+                u = queue.pop(0)
+                running[u] = start_op(u)
+            return not queue and not running
+        self._pump(advance, 60 + 0.2 * len(uavs), what)
+        return done
+
     def upload(self) -> None:
-        """Every mission in parallel, then every one verified by download."""
+        """Every mission in parallel (windowed), retried up to 3 times, then every one verified by download."""
         self.state = "uploading"
         missions = build_missions(self.scenario, self.plan)
         for attempt in range(3):
-            todo = [v for v in self.vehicles.values() if not v.items]
+            todo = [v.uav for v in self.vehicles.values() if not v.items]
             if not todo:
                 break
-            ops = {v.uav: v.link.mission.upload(missions[v.uav]) for v in todo}
-            self._pump(lambda: all(op.done for op in ops.values()), 60 + 0.1 * len(ops), "uploading missions")
+            ops = self._windowed(lambda u: self.vehicles[u].link.mission.upload(missions[u]), todo,
+                                 "uploading missions")
             for u, op in ops.items():
                 if op.result.ok:
                     self.vehicles[u].items = list(missions[u])
                     self.event("mission_uploaded", time=0.0, uav=u, items=len(missions[u]))
                 elif attempt == 2:
                     raise FleetError(f"mission upload to UAV {u} failed: {op.result.message}")
+                else:
+                    log.info("upload to UAV %s failed (%s): retrying", u, op.result.message)
         self._mark("uploaded")
-        ops = {v.uav: v.link.mission.download() for v in self.vehicles.values()}
-        self._pump(lambda: all(op.done for op in ops.values()), 60 + 0.1 * len(ops), "verifying missions")
+        ops = self._windowed(lambda u: self.vehicles[u].link.mission.download(), list(self.vehicles),
+                             "verifying missions")
         for u, op in ops.items():
             v = self.vehicles[u]
             if not op.result.ok:

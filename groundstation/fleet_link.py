@@ -47,12 +47,12 @@ class VehicleLink:
 
     def __init__(self, sysid: int, address: str, origin: tuple[float, float, float], *, speed: float = 1.0,
                  signing_key: bytes | None = None, wall: Callable[[], float] = time.monotonic,
-                 recorder=None, compid: int = 1):
+                 recorder=None, compid: int = 1, item_timeout: float = 0.25, retries: int = 5):
         self.sysid, self.address, self.origin, self.speed, self.wall = sysid, address, origin, speed, wall
         self.target = (sysid, compid)
         self.conn = open_connection(address, GCS_SYSID, GCS_COMPID, signing_key)
         self.link = Link(GCS_SYSID, GCS_COMPID)
-        self.mission = MissionClient(self.target, GCS_SYSID, GCS_COMPID)
+        self.mission = MissionClient(self.target, GCS_SYSID, GCS_COMPID, item_timeout=item_timeout, retries=retries)
         self.commands = CommandClient(self.target, GCS_SYSID, GCS_COMPID, timeout=0.5, retries=5)
         self.machines = (self.link, self.mission, self.commands)
         self.recorder = recorder
@@ -166,9 +166,10 @@ class FleetIO:
         self.links: dict[int, VehicleLink] = {}
         self.sel = selectors.DefaultSelector()
         try:
+            big = len(addresses) > 20        # one loop serves them all: allow it more time per answer
             for sysid, addr in sorted(addresses.items()):
                 vl = VehicleLink(sysid, addr, origin, speed=speed, signing_key=signing_key, wall=wall,
-                                 recorder=recorder)
+                                 recorder=recorder, item_timeout=0.5 if big else 0.25, retries=8 if big else 5)
                 self.links[sysid] = vl
                 self.sel.register(vl.fileno(), selectors.EVENT_READ, vl)
         except BaseException:
