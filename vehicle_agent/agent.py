@@ -301,7 +301,7 @@ class VehicleAgent:
         c, x = self.cfg, self.rate
         return replace(c, award_retry=max(c.award_retry, 0.05 * x), offer_valid=max(c.offer_valid, 2.0 * x),
                        award_timeout=max(c.award_timeout, 3.0 * x), insert_timeout=max(c.insert_timeout, 10.0 * x),
-                       peer_dead_after=max(c.peer_dead_after, 1.5 * x), offer_window=max(c.offer_window, 0.05 * x))
+                       peer_dead_after=max(c.peer_dead_after, 1.5 * x), offer_window=max(c.offer_window, 0.15 * x))
 
     def _watch_stall(self, speed: float) -> None:
         """Stuck while it should be flying to a target (e.g. avoiding something): time it."""
