@@ -189,6 +189,8 @@ class VehicleAgent:
         elif t == "SYSTEM_TIME" and msg.time_boot_ms:
             if self.sim_s is None or msg.time_boot_ms / 1000.0 > self.sim_s:
                 self.sim_s, self._sim_wall = msg.time_boot_ms / 1000.0, self.wall()
+        elif t in ("MISSION_CURRENT", "MISSION_ITEM_REACHED") and self._op is not None and self._op_kind == "set_current":
+            return       # numbered by the mission before our upload: the vehicle's index is being moved
         elif t == "MISSION_CURRENT":
             if msg.seq != self.seq:
                 self.hold_since = None
@@ -242,6 +244,9 @@ class VehicleAgent:
                 # may sit there now); the same item moved elsewhere only when its seq changed
                 if now_seq is not None and (edit["explicit"] or now_seq != self.seq):
                     self._op, self._op_kind = self.client.set_current(now_seq), "set_current"
+                    if now_seq != self.seq:
+                        self.hold_since = None
+                    self.seq = now_seq          # our view follows the new numbering at once
             else:
                 log.warning("agent %s: mission upload failed: %s", self.uav, op.result.message)
             if edit.get("req_id"):
