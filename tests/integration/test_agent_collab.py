@@ -202,6 +202,7 @@ def test_collaboration_keeps_every_deadline(runs):
     assert sorted(r["done"]) == [1, 2, 3, 4], r
     assert r["late"] == [], r
     assert r["holder"][2] != 1 and r["granted"] >= 1            # target 2 was handed over
+    assert r["done"][2].time > 40.0                             # and really flown: >= 13 s flight + 10 s work after ~20
     assert r["errors"] == 0
 
 
@@ -215,7 +216,7 @@ def test_collaboration_with_20_percent_bus_loss(runs):
     r = fly(collab=True, bus_loss=0.2)
     assert sorted(r["done"]) == [1, 2, 3, 4], r
     assert r["late"] == [], r
-    assert r["holder"][2] != 1
+    assert r["holder"][2] != 1 and r["done"][2].time > 40.0
 
 
 def test_helper_agent_restart_after_handover(runs):
