@@ -34,6 +34,7 @@ from swarmlink.mavlink.mission_client import MissionClient
 from swarmlink.mavlink.transport import Connection
 from swarmlink.slackmeta import MissionFormatError, MissionSchedule, TargetMeta, decode, detect_flavor, encode
 from vehicle_agent import predict
+from vehicle_agent.pool import AgentPool  # noqa: F401  (re-exported: many agents on one thread)
 from vehicle_agent.profile import ProfileError, profile_from_dict
 from vehicle_agent.collab_fsm import (CollabFSM, CollabProtocolError, Config, Forecast, InsertWork, Owned, Quote,
                                       RemoveWork, WorkFinished, WorkInserted)
@@ -465,37 +466,3 @@ def start_agent(profile: predict.UavProfile, mavlink_address: str, bus: Bus, **k
     """Start one agent on its own thread (for the fleet runtime); `agent.stop()` ends it.
     Agents may share one Bus (one Zenoh session): each hears its own messages back and ignores them."""
     return VehicleAgent(profile, mavlink_address, bus, **kw).start()
-
-
-class AgentPool:
-    """Many agents stepped round-robin by one thread: for fleets where a thread per agent (each
-    waking every `poll_wait`) would cost more than the agents' work."""
-
-    def __init__(self, agents: list[VehicleAgent], poll_wait: float = 0.005):
-        self.agents, self.poll_wait = list(agents), poll_wait
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
-        self.errors = 0
-
-    def start(self) -> "AgentPool":
-        self._thread = threading.Thread(target=self._run, name="agent-pool", daemon=True)
-        self._thread.start()
-        return self
-
-    def _run(self) -> None:
-        while not self._stop.is_set():
-            for a in self.agents:
-                try:
-                    a.step(0.0)
-                except Exception:
-                    self.errors += 1
-                    a.errors += 1
-                    log.exception("agent %s: step failed", a.uav)
-            self._stop.wait(self.poll_wait)
-
-    def stop(self, timeout: float = 5.0) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout)
-        for a in self.agents:
-            a.stop()
