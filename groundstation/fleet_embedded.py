@@ -11,7 +11,7 @@ vehicles (`--connect`) just the same.
 
 The agents share the hub's Zenoh session (one Bus wrapper each): 250 sessions would cost seconds
 to open and hundreds of threads; Zenoh delivers a session's own puts to its local subscribers.
-Past POOL_ABOVE agents they are stepped by one thread (vehicle_agent.agent.AgentPool) instead of
+Past POOL_ABOVE agents they are stepped by one thread (vehicle_agent.pool.AgentPool) instead of
 one busy thread each, which would starve the two cores.
 Every agent's MAVLink link is recorded too (link name "agent<uav>").
 """
@@ -113,7 +113,7 @@ class Embedded:
                              config=self.agent_config or Config())
             self.agents[u.id] = a if pooled else a.start()
         if pooled:
-            from vehicle_agent.agent import AgentPool
+            from vehicle_agent.pool import AgentPool
             self.pool = AgentPool(list(self.agents.values()), poll_wait=0.01).start()
 
     def stop_agent(self, uav: int) -> None:
