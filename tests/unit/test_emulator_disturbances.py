@@ -59,6 +59,23 @@ def test_hold_delays_mission_by_its_duration_even_during_work():
         assert abs((t - t_base) - 20.0) < 3.0, (at, t - t_base)
 
 
+def test_hold_survives_a_mission_upload_during_it():
+    """A GCS or agent re-uploading the mission mid-hold re-runs the current waypoint: its work must
+    still wait for the hold to end (the work clock stops while held), not finish during the hold."""
+    h = fly([Disturbance(1, at=25.0, kind="hold", duration=20.0)], hold=5.0)
+    arm_all(h)
+    h.run_until(lambda: h.emu.fleet.held[0], 100)
+    v = h.emu.vehicles[0]
+    wp = v.seq                                       # the waypoint whose work the hold interrupted
+    held_end = v.held_until
+    h.run(5.0)
+    h.upload(0, simple_mission(ORIGIN, [(200.0, 0.0), (200.0, 100.0)], alt=20.0, hold=5.0))
+    h.run_until(lambda: h.emu.t >= held_end + 4.5, 100)
+    assert v.seq == wp, "the re-run waypoint's 5 s of work ended during the hold"
+    t_next = h.run_until(lambda: v.seq != wp, 100)
+    assert t_next >= held_end + 5.0 - 0.1
+
+
 def test_slow_factor_stretches_flight():
     base = fly()
     arm_all(base)
