@@ -37,7 +37,7 @@ from swarmlink.record_summary import RunTally
 
 log = logging.getLogger("groundstation.fleet")
 AUTO, GUIDED = MODE["AUTO"], MODE["GUIDED"]
-PLAN_REPEAT = 2.0          # wall s between re-publications of the plan while some agent is not heard yet
+PLAN_REPEAT = 3.0          # wall s between re-publications of the plan while some agent is not heard yet
 
 
 class FleetError(Exception):
@@ -116,6 +116,7 @@ class Fleet(MissionEdits):
         self.next_target_id = max(self.deadlines, default=0) + 1
         self._last_status = 0.0
         self._plan_sent = 0.0
+        self._plan_repeats = 0
         self._mt = 0.0                          # last mission time computed (mission_time())
         self.timeline: dict[str, float] = {}   # phase -> wall seconds since the runtime was created
         self.run_extra: dict = {}          # the recording's run metadata extras (re-written if targets are added)
@@ -159,9 +160,10 @@ class Fleet(MissionEdits):
         if self.ops is not None:
             self.ops.poll()
         now = self.wall()
-        if self.state == "flying" and now - self._plan_sent >= PLAN_REPEAT and self.bus is not None \
-                and any(not v.agent_state for v in self.alive()):
-            self.publish_plan()                # an agent not heard yet may have missed it (puts are not kept)
+        if self.state == "flying" and now - self._plan_sent >= PLAN_REPEAT and self._plan_repeats < 10 \
+                and self.bus is not None and any(not v.agent_state for v in self.alive()):
+            self._plan_repeats += 1            # an agent not heard yet may have missed it (puts are not kept);
+            self.publish_plan()                # each copy makes every agent re-read its mission: a few only
         if now - self._last_status >= self.opt.status_period:
             self._last_status = now
             if self.ops is not None:
@@ -249,7 +251,6 @@ class Fleet(MissionEdits):
             for vis in v.tracker.schedule.visits:
                 self.epochs[vis.target] = max(self.epochs.get(vis.target, 0), vis.meta.version)
         self._mark("verified")
-        self.publish_plan()                    # early: agents started without a scenario learn it here
 
     def take_off(self) -> None:
         """GUIDED, arm, take off to the start altitude: all vehicles at once; wait until all are up."""

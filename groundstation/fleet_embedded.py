@@ -114,7 +114,8 @@ class Embedded:
             self.agents[u.id] = a if pooled else a.start()
         if pooled:
             from vehicle_agent.pool import AgentPool
-            self.pool = AgentPool(list(self.agents.values()), poll_wait=0.01).start()
+            # a sweep over n agents costs ~0.1-0.2 ms each: rest in proportion, or they starve the loops
+            self.pool = AgentPool(list(self.agents.values()), poll_wait=min(0.1, 0.0004 * len(self.agents))).start()
 
     def stop_agent(self, uav: int) -> None:
         """The agent of a lost vehicle dies with it (it would otherwise keep claiming its targets)."""

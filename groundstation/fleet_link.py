@@ -166,10 +166,10 @@ class FleetIO:
         self.links: dict[int, VehicleLink] = {}
         self.sel = selectors.DefaultSelector()
         try:
-            big = len(addresses) > 20        # one loop serves them all: allow it more time per answer
+            big = len(addresses) > 20        # one loop serves them all: more retries (short timeouts recover faster)
             for sysid, addr in sorted(addresses.items()):
                 vl = VehicleLink(sysid, addr, origin, speed=speed, signing_key=signing_key, wall=wall,
-                                 recorder=recorder, item_timeout=0.5 if big else 0.25, retries=8 if big else 5)
+                                 recorder=recorder, item_timeout=0.25, retries=8 if big else 5)
                 self.links[sysid] = vl
                 self.sel.register(vl.fileno(), selectors.EVENT_READ, vl)
         except BaseException:
