@@ -64,10 +64,9 @@ def test_hold_survives_a_mission_upload_during_it():
     still wait for the hold to end (the work clock stops while held), not finish during the hold."""
     h = fly([Disturbance(1, at=25.0, kind="hold", duration=20.0)], hold=5.0)
     arm_all(h)
-    h.run_until(lambda: h.emu.fleet.held[0], 100)
+    held_end = h.run_until(lambda: h.emu.fleet.held[0], 100) + 20.0
     v = h.emu.vehicles[0]
     wp = v.seq                                       # the waypoint whose work the hold interrupted
-    held_end = v.held_until
     h.run(5.0)
     h.upload(0, simple_mission(ORIGIN, [(200.0, 0.0), (200.0, 100.0)], alt=20.0, hold=5.0))
     h.run_until(lambda: h.emu.t >= held_end + 4.5, 100)
