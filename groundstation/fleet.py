@@ -104,6 +104,12 @@ class Fleet(MissionEdits):
             tr = Tracker(u.id, None, (ty.detect, ty.handle, ty.assess), self.deadlines, owner)
             self.vehicles[u.id] = Vehicle(u.id, self.io[u.id], tr)
             self.io[u.id].listeners.append(self._on_mavlink)
+        self.bridge = None
+        if bus is not None:                    # live telemetry on mavlink/<sysid>/<compid>/<MSG>
+            from groundstation.fleet_bridge import TelemetryBridge
+            self.bridge = TelemetryBridge(bus)
+            for u in scenario.uavs:
+                self.io[u.id].listeners.append(self.bridge)
         self.tally = recorder.tally if recorder is not None else RunTally(scenario.mission.name,
                                                                           len(scenario.uavs), len(scenario.targets))
         self.collab = CollabEvents()

@@ -130,7 +130,7 @@ class Bus:
         self._count("published")
         return True
 
-    def publish_mavlink(self, frame: bytes, msgname: str | None = None) -> bool:
+    def publish_mavlink(self, frame: bytes, msgname: str | None = None, *, droppable: bool = False) -> bool:
         """Bridge one raw MAVLink 2 frame to mavlink/<sysid>/<compid>/<MSGNAME> (unsigned frames only:
         strip signatures first, see `swarmlink.record_mavlink.strip_signature`)."""
         from swarmlink.record_mavlink import frame_header
@@ -138,7 +138,8 @@ class Bus:
         h = frame_header(frame)
         if h is None:
             raise ValueError("not a MAVLink frame")
-        return self.publish_raw(bus_keys.mavlink(h.sysid, h.compid, msgname or h.name), bytes(frame))
+        return self.publish_raw(bus_keys.mavlink(h.sysid, h.compid, msgname or h.name), bytes(frame),
+                                droppable=droppable)
 
     # -- subscribing ---------------------------------------------------------------------------
     def _declare(self, key_expr: str, handler: Callable[[Any], None]) -> Subscription:

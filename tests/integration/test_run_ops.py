@@ -10,6 +10,9 @@ import time
 from groundstation import scenario as sc
 from groundstation.cli import main
 from groundstation.fleet_run import RunInfo, fly
+from swarmlink.bus import Bus
+from swarmlink.bus_config import BusConfig
+from swarmlink.mavlink.items import mavlink
 
 SCENARIO = """
 [mission]
@@ -85,6 +88,18 @@ def test_status_pause_resume_and_a_target_added_at_run_time(tmp_path, capsys, mo
         st = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
         assert st["state"] == "flying" and [r["uav"] for r in st["rows"]] == [1, 2]
         assert st["rows"][0]["mode"] == "AUTO" and st["targets"] == 4
+
+        # live telemetry bridged on the bus as mavlink/<sysid>/<compid>/<MSGNAME>, real frames
+        seen: dict[str, bytes] = {}
+        watcher = Bus.open(BusConfig.client(info.endpoint))
+        try:
+            watcher.subscribe_raw("mavlink/**", lambda key, payload: seen.setdefault(key, payload))
+            wait(lambda: {"mavlink/1/1/HEARTBEAT", "mavlink/2/1/GLOBAL_POSITION_INT"} <= set(seen))
+        finally:
+            watcher.close()
+        parser = mavlink.MAVLink(None)
+        msg = parser.parse_char(seen["mavlink/2/1/GLOBAL_POSITION_INT"])
+        assert msg.get_type() == "GLOBAL_POSITION_INT" and msg.get_srcSystem() == 2
 
         assert main(["command", "pause", "--uav", "2"] + bus) == 0
         assert "LOITER" in capsys.readouterr().out
