@@ -94,7 +94,7 @@ def segments_blocked(p: np.ndarray, q: np.ndarray, lo: np.ndarray, hi: np.ndarra
     d = (q - p)[:, None, :]                          # (S,1,3)
     p3 = p[:, None, :]
     lo3, hi3 = lo[None, :, :] + _EPS, hi[None, :, :] - _EPS   # open interior
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):   # near-parallel: masked by `par` below
         t1 = (lo3 - p3) / d
         t2 = (hi3 - p3) / d
     tmin = np.minimum(t1, t2)
