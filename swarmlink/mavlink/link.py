@@ -16,7 +16,7 @@ that was counted as lost and is now credited back; a repeat of the last seq is a
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import MISSING, dataclass, fields, make_dataclass
 
 from .items import mavlink
 
@@ -143,24 +143,9 @@ class Link:
         return ev
 
 
-@dataclass(slots=True)
-class _State:
-    """The mutable record behind a Peer snapshot."""
-    sysid: int
-    compid: int
-    mav_type: int | None = None
-    autopilot: int | None = None
-    base_mode: int = 0
-    custom_mode: int = 0
-    system_status: int = 0
-    first_heard: float = 0.0
-    last_heard: float = 0.0
-    last_heartbeat: float | None = None
-    received: int = 0
-    lost: int = 0
-    duplicates: int = 0
-    last_seq: int | None = None
-    is_lost: bool = False
+class _StateOps:
+    """Behaviour of the mutable record behind a Peer snapshot; its fields are Peer's (see _State)."""
+    __slots__ = ()
 
     def snapshot(self) -> Peer:
         return Peer(*(getattr(self, f) for f in _FIELDS))
@@ -179,4 +164,8 @@ class _State:
             self.lost = max(0, self.lost - 1)
 
 
-_FIELDS = tuple(f for f in Peer.__dataclass_fields__)
+_FIELDS = tuple(f.name for f in fields(Peer))
+# The mutable record: exactly Peer's fields (so a snapshot is a field-by-field copy), with slots for the
+# receive hot path. Derived from Peer so the two can never drift apart.
+_State = make_dataclass("_State", [(f.name, f.type) if f.default is MISSING else (f.name, f.type, f.default)
+                                   for f in fields(Peer)], bases=(_StateOps,), slots=True)
