@@ -8,6 +8,8 @@ A mixin of groundstation.fleet.Fleet (the same object; split out to keep one job
   re-plan of everything not yet done by the planner (groundstation.planner.replan, warm-started
   from the flight plan, committed targets kept first); the re-plan wins only if it is predicted
   clearly less late, since it re-uploads every changed mission.
+- `add_target` (groundstation.fleet_adds, a mixin of this one): an operator's new target, re-planned
+  when that keeps every deadline, else offered to the swarm (groundstation.fleet_offer).
 - `_mission_ops`: runs the pending uploads (never during a hold: an upload restarts it) and the
   re-downloads of missions that changed on a vehicle (an agent took over or gave away work).
 """
@@ -15,6 +17,7 @@ from __future__ import annotations
 
 import logging
 
+from groundstation.fleet_adds import TargetAdds
 from groundstation.fleet_link import MODE
 from groundstation.missionplan import decode_mission
 from swarmlink.mavlink.items import mavlink as M
@@ -26,7 +29,7 @@ GLOBAL_MARGIN = 1.0        # s of predicted lateness a whole re-plan must save t
 GLOBAL_ITERATIONS = 4000   # annealing steps of the whole re-plan (deterministic, ~tens of ms)
 
 
-class MissionEdits:
+class MissionEdits(TargetAdds):
     def _check_links(self) -> None:
         mt = self.mission_time()                # the others' clocks keep going while one is silent
         now = self.wall()
@@ -55,7 +58,8 @@ class MissionEdits:
             self.on_lost(v.uav)
         if self.start_sim is None:
             return
-        orphans = [x for x in v.tracker.remaining() if x.target not in self.done]
+        orphans = [x for x in v.tracker.remaining() if x.target not in self.done   # not re-placed meanwhile
+                   and self.epochs.get(x.target, x.meta.version) <= x.meta.version]
         v.written_off = True
         if not orphans:
             return
@@ -81,6 +85,11 @@ class MissionEdits:
 
     def replan(self, targets) -> dict:
         """Place `targets` (NewTarget) on the flying vehicles; the uploads wait for any hold in progress."""
+        upd, how = self._propose(targets)
+        return self._apply(upd, targets, how)
+
+    def _propose(self, targets):
+        """(Updates, how) of the best re-plan for `targets`, not applied (fleet_adds weighs it first)."""
         from groundstation.fleet_replan import insert_targets, lateness
         uavs = [self._now_of(v) for v in self.flying_uavs()]
         upd = insert_targets(uavs, targets, self.scenario.obstacles)
@@ -89,6 +98,9 @@ class MissionEdits:
         if glob is not None and lateness(uavs, glob, self.scenario.obstacles) + GLOBAL_MARGIN \
                 < lateness(uavs, upd, self.scenario.obstacles) and all(t.target in glob.placed for t in targets):
             upd, how = glob, "whole re-plan"
+        return upd, how
+
+    def _apply(self, upd, targets, how: str) -> dict:
         for uid, sched in upd.schedules.items():
             self.vehicles[uid].pending = renumber(sched, self.origin)
         for t in targets:
@@ -143,6 +155,7 @@ class MissionEdits:
 
     def _mission_ops(self) -> None:
         """Pending re-uploads (never in the middle of a hold: an upload would restart it) and re-downloads."""
+        self._offers_poll()                     # targets offered to the swarm (fleet_adds)
         now = self.wall()
         for v in self.alive():
             if v.op is not None:

@@ -8,7 +8,6 @@ CommandReply for every command on gcs/reply/<id>.
 """
 from __future__ import annotations
 
-import math
 from typing import Any
 
 from groundstation.fleet_link import MODE
@@ -60,6 +59,7 @@ class Operator:
         if isinstance(m, GcsCommand):
             self._command(m)
             return
+        f.offer_feed(m)                                # targets the ground station offered (fleet_adds)
         for kind, fields in f.collab.feed(m):
             f.event(kind, **fields)
         if isinstance(m, HelpAck) and m.accepted:
@@ -103,34 +103,8 @@ class Operator:
         return self._reply(rid, False, f"unknown command {c.command!r}")
 
     def _add_target(self, rid: str, a: dict) -> None:
-        from groundstation.fleet_replan import NewTarget
-        f = self.fleet
-        try:
-            pos = tuple(float(x) for x in a["position"])
-            deadline = float(a["deadline"])
-            if len(pos) != 3 or not all(map(math.isfinite, pos + (deadline,))):
-                raise ValueError
-        except (KeyError, TypeError, ValueError):
-            return self._reply(rid, False, "add_target needs position [x, y, z] and a finite deadline")
-        for ob in f.scenario.obstacles:
-            if ob.contains(pos):
-                return self._reply(rid, False, f"position {list(pos)} is inside an obstacle")
-        tid = a.get("target")
-        if not isinstance(tid, int) or tid in f.deadlines:
-            tid = f.next_target_id
-        f.next_target_id = max(f.next_target_id, tid + 1)
-        if not f.flying_uavs():
-            return self._reply(rid, False, "no UAV is flying a mission that could take it")
-        f.deadlines[tid] = deadline
-        f.positions[tid] = pos
-        for v in f.vehicles.values():
-            v.tracker.deadlines[tid] = deadline
-        res = f.replan([NewTarget(tid, pos, deadline, 1)])
-        if tid not in res["placed"]:
-            return self._reply(rid, False, f"target {tid}: no UAV could take it")
-        uav, finish, late = res["placed"][tid]
-        self._reply(rid, True, f"target {tid} -> UAV {uav}, predicted end {finish:.1f} s, deadline {deadline:g} s"
-                               + (" (cannot be met)" if late else ""))
+        """Re-planned or offered to the swarm, whichever keeps every deadline (groundstation.fleet_adds)."""
+        self.fleet.add_target(rid, a, lambda ok, text: self._reply(rid, ok, text))
 
     # -- outputs -------------------------------------------------------------------------------
     def publish_status(self) -> None:

@@ -43,6 +43,12 @@ EVENTS: dict[str, tuple[str, dict[str, tuple[str, bool]]]] = {
     "fsm": ("a collaboration FSM transition (for `swarm replay --check`)",
             {"time": ("num", True), "uav": ("int", True), "state_from": ("str", True),
              "state_to": ("str", True), "trigger": ("str", True), "detail": ("obj", False)}),
+    "target_added": ("an operator's target known only at run time, and how it was placed: path = replan "
+                     "(keeps every deadline) | replan_late | offered (to the swarm; finish = the re-plan's) | "
+                     "offer (a helper took it) | replan_fallback (no helper after the offer)",
+                     {"time": ("num", True), "target": ("int", True), "position": ("list", True),
+                      "deadline": ("num", True), "path": ("str", True), "uav": ("int", False),
+                      "finish": ("num", False), "request_id": ("str", False)}),
     "link": ("a MAVLink link changed state: up | lost | regained",
              {"time": ("num", True), "uav": ("int", True), "state": ("str", True)}),
     "log": ("a free-text line for humans",
