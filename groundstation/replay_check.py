@@ -1,22 +1,27 @@
 """`swarm replay --check`: re-run each agent's collaboration FSM on the recorded inputs and report
 every decision (FSM transition) that differs from the recorded one.
 
-What is recorded and what is reconstructed:
-- recorded: every bus message the agent could hear (requests, awards, done, its inbox, claims),
-  and every transition it made (fsm_transition on uav/<id>/event);
-- reconstructed, because agents keep them local: the forecast that put it at risk (from its
-  at_risk transition and the request it sent), its estimator's answer to each request (the offer
-  it sent, or none), the end of a mission upload (its inserted / insert_failed transition), a
-  finished target (its own target_done); its initial targets and epochs come from its first claims.
-So the check verifies the protocol decisions - which offer wins, award / ack / take-back / retry /
-policy, exactly-once bookkeeping - given the agent's own judgements, not the judgements themselves.
-An agent that restarted (a new boot in its request ids) is checked up to its restart.
+Exact, from the agents' own input records (swarmlink.record_fsm: every FSM (re)build with its
+Config, Config changes, and each input that changed something - the bus message or local event, its
+`now`, the estimator's quotes): a fresh CollabFSM per build is fed exactly those, and its
+transitions are compared with the recorded ones field by field (time, states, event, target,
+request, note). A lost or damaged input batch is reported, and that agent is checked up to it.
+
+Reconstructed, for recordings made before agents recorded their inputs (a note says so): every bus
+message the agent could hear and every transition it made are in the recording, but its local
+inputs are rebuilt from transitions - the forecast that put it at risk (from its at_risk transition
+and the request it sent), its estimator's answers (the offers it sent, or none), the end of a mission
+upload (its inserted / insert_failed transition), a finished target (its own target_done); its
+initial targets and epochs from its first claims. That verifies the protocol decisions given the
+agent's judgements, compares decisions without times and notes, and may report false differences
+on long accelerated runs (timers and Config floors follow a sim rate it can only estimate).
 """
 from __future__ import annotations
 
 import difflib
+import json
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from swarmlink import bus_messages
@@ -33,21 +38,27 @@ class Decision:
     target: int
     req_id: str
     chosen: str = ""        # for an award: the helper it went to (parsed from the transition's note)
+    note: str = ""
+    exact: bool = False     # compared with time and note (re-run from recorded inputs)
 
     def key(self) -> tuple:
+        if self.exact:
+            return (self.time, self.source, self.dest, self.event, self.target, self.req_id, self.note)
         return (self.source, self.dest, self.event, self.target, self.req_id, self.chosen)
 
     def __str__(self) -> str:
         s = f"t={self.time:.2f}s {self.source} -> {self.dest} ({self.event}) target {self.target} {self.req_id}"
+        if self.exact:
+            return s + (f" [{self.note}]" if self.note else "")
         return s + (f" {self.chosen}" if self.chosen else "")
 
 
-def _decision(m: Any) -> Decision:
+def _decision(m: Any, exact: bool = False) -> Decision:
     chosen = ""
     if m.event == "award":
         hit = re.search(r"helper (\d+)", m.note)
         chosen = f"helper {hit.group(1)}" if hit else ""
-    return Decision(m.uav, m.time, m.source, m.dest, m.event, m.target, m.req_id, chosen)
+    return Decision(m.uav, m.time, m.source, m.dest, m.event, m.target, m.req_id, chosen, m.note, exact)
 
 
 @dataclass
@@ -70,6 +81,7 @@ class CheckResult:
 
 def _bus_samples(path: str) -> tuple[Recording, list[tuple[int, str, Any]]]:
     import swarmlink.collab_messages  # noqa: F401  (registers the collaboration types)
+    import swarmlink.record_fsm  # noqa: F401  (and the agents' FSM input records)
 
     rec = Recording(path)
     out = []
@@ -116,7 +128,140 @@ def _agent_config(collaborate: bool, rate: float) -> Any:
         return cfg
 
 
+def _diff(res: CheckResult, u: int, recorded: list[Decision], replayed: list[Decision]) -> None:
+    res.agents += 1
+    res.recorded += len(recorded)
+    res.replayed += len(replayed)
+    sm = difflib.SequenceMatcher(a=[d.key() for d in recorded], b=[d.key() for d in replayed], autojunk=False)
+    for op, i1, i2, j1, j2 in sm.get_opcodes():
+        if op == "equal":
+            continue
+        a, b = recorded[i1:i2], replayed[j1:j2]
+        for k in range(max(len(a), len(b))):
+            res.differences.append((u, a[k] if k < len(a) else None, b[k] if k < len(b) else None))
+
+
+def _input_runs(u: int, batches: list[Any], res: CheckResult) -> tuple[list[list[Any]], bool]:
+    """One agent's FsmInputs batches -> the entries of each FSM it built, in order; complete=False
+    when a batch is missing or damaged (the entries stop there, a note says why)."""
+    from swarmlink.record_fsm import FsmStart
+
+    boots: dict[str, list[Any]] = {}
+    for b in batches:                          # in recording order: FSM builds follow one another
+        boots.setdefault(b.boot, []).append(b)
+    runs = []
+    for boot, bs in boots.items():
+        entries: list[Any] = []
+        seq = 0
+        for b in sorted(bs, key=lambda b: b.seq):
+            if b.seq != seq:
+                res.notes.append(f"UAV {u}: FSM inputs {seq}..{b.seq - 1} of boot {boot} missing from the "
+                                 f"recording; checked up to them")
+                return runs + ([entries] if entries else []), False
+            for e in b.entries:
+                try:
+                    entries.append(bus_messages.decode(json.dumps(e)))
+                except (bus_messages.DecodeError, TypeError, ValueError) as err:
+                    res.notes.append(f"UAV {u}: bad FSM input record {seq} of boot {boot} ({err}); checked up to it")
+                    return runs + ([entries] if entries else []), False
+                seq += 1
+        if not entries or not isinstance(entries[0], FsmStart):
+            res.notes.append(f"UAV {u}: the recording starts after its FSM (boot {boot}) was built; checked up to it")
+            return runs, False
+        runs.append(entries)
+    return runs, True
+
+
+def _exact(u: int, batches: list[Any], transitions: list[Any], res: CheckResult) -> None:
+    """Re-run every FSM the agent built on exactly its recorded inputs; diff all its transitions."""
+    from swarmlink.collab_messages import Transition
+    from swarmlink.record_fsm import FsmConfig, FsmInput, FsmStart
+    from vehicle_agent.collab_fsm import (CollabFSM, CollabProtocolError, Config, Forecast, Owned, Quote, WorkFinished,
+                                          WorkInserted)
+
+    runs, complete = _input_runs(u, batches, res)
+    replayed: list[Decision] = []
+    last = float("-inf")
+    quotes: list = []
+
+    def estimator(req: Any, now: float) -> Any:
+        if not quotes:
+            res.notes.append(f"UAV {u}: the re-run FSM asked its estimator more often than the agent did (t={now:.2f}s)")
+            return None
+        q = quotes.pop(0)
+        return None if q is None else Quote(*q)
+
+    for entries in runs:
+        st = entries[0]
+        try:
+            fsm = CollabFSM(u, [Owned(t, e, (x, y, z), dl, act) for t, e, x, y, z, dl, act in st.owned], estimator,
+                            Config(**st.config), boot=st.boot, passed=st.passed)
+        except (TypeError, ValueError) as e:
+            res.notes.append(f"UAV {u}: cannot rebuild its FSM (boot {st.boot}) from the recording: {e}")
+            complete = False
+            break
+        for m in entries[1:]:
+            try:
+                if isinstance(m, FsmConfig):
+                    fsm.cfg = replace(fsm.cfg, **m.config)
+                    continue
+                if not isinstance(m, FsmInput):
+                    raise ValueError(f"unexpected {type(m).__name__} record")
+                quotes[:] = [tuple(q) if q is not None else None for q in m.quotes]
+                if m.peers or m.peers_gone:         # when peers were last heard, as the live FSM saw it
+                    fsm._peers.update(m.peers)
+                    for g in m.peers_gone:
+                        fsm._peers.pop(g, None)
+                if m.kind == "poll":
+                    out = fsm.poll(m.now)
+                else:
+                    ev = {"forecast": lambda: Forecast(m.ends), "inserted": lambda: WorkInserted(m.req_id, m.ok),
+                          "finished": lambda: WorkFinished(m.target),
+                          "bus": lambda: bus_messages.decode(json.dumps(m.msg))}.get(m.kind)
+                    if ev is None:
+                        raise ValueError(f"unknown input kind {m.kind!r}")
+                    out = fsm.handle(ev(), m.now)
+            except CollabProtocolError as e:
+                res.notes.append(f"UAV {u}: the re-run FSM refused a recorded input at t={m.now:.2f}s: {e}")
+                continue
+            except (TypeError, ValueError, bus_messages.DecodeError) as e:
+                res.notes.append(f"UAV {u}: bad FSM input record ({e}); checked up to it")
+                complete = False
+                break
+            last = m.now
+            replayed += [_decision(a, exact=True) for a in out if isinstance(a, Transition)]
+        if not complete:
+            break
+    recorded = [_decision(m, exact=True) for m in transitions]
+    if not complete:                       # compare what the inputs cover
+        recorded = [d for d in recorded if d.time <= last]
+        replayed = [d for d in replayed if d.time <= last]
+    _diff(res, u, recorded, replayed)
+
+
 def check(path: str) -> CheckResult:
+    from swarmlink.collab_messages import Claims, Transition
+    from swarmlink.record_fsm import FsmInputs
+
+    rec, samples = _bus_samples(path)
+    res = CheckResult(recording=rec)
+    inputs: dict[int, list[Any]] = {}
+    for _, key, m in samples:
+        if isinstance(m, FsmInputs) and key.endswith(f"/uav/{m.uav}/fsm"):
+            inputs.setdefault(m.uav, []).append(m)
+    uavs = sorted({m.uav for _, _, m in samples if isinstance(m, (Transition, Claims))} | set(inputs))
+    old = [u for u in uavs if u not in inputs]
+    for u in uavs:
+        if u in inputs:
+            _exact(u, inputs[u], [m for _, _, m in samples if isinstance(m, Transition) and m.uav == u], res)
+    if old:
+        res.notes.append(f"UAV {', '.join(map(str, old))}: no FSM inputs recorded (a recording from before agents "
+                         "recorded them): inputs reconstructed from transitions, decisions compared without times")
+        _reconstructed(rec, samples, old, res)
+    return res
+
+
+def _reconstructed(rec: Recording, samples: list[tuple[int, str, Any]], uavs: list[int], res: CheckResult) -> None:
     from groundstation.replay import scenario_of
     from swarmlink import bus_keys
     from swarmlink.collab_messages import (Claims, HelpAck, HelpAward, HelpOffer, HelpRequest, TargetDone,
@@ -125,16 +270,13 @@ def check(path: str) -> CheckResult:
     from vehicle_agent.collab_fsm import CollabFSM, CollabProtocolError, Forecast, Owned, Quote, WorkFinished, \
         WorkInserted
 
-    rec, samples = _bus_samples(path)
-    res = CheckResult(recording=rec)
     sc = scenario_of(rec)
     if sc is None:
         res.notes.append("no scenario in the recording: nothing to check")
-        return res
+        return
     targets = {t.id: t for t in sc.targets}
     clock, rate = _clock(samples)
     requests = {m.req_id: m for _, _, m in samples if isinstance(m, HelpRequest)}
-    uavs = sorted({m.uav for _, _, m in samples if isinstance(m, (Transition, Claims))})
     run_info = rec.run_info()
     collaborate = run_info.get("collab", "true") != "false"
     config = _agent_config(collaborate, rate)
@@ -218,14 +360,4 @@ def check(path: str) -> CheckResult:
         if cut is not None:
             last = clock(cut)
             recorded = [d for d in recorded if d.time < last]
-        res.agents += 1
-        res.recorded += len(recorded)
-        res.replayed += len(replayed)
-        sm = difflib.SequenceMatcher(a=[d.key() for d in recorded], b=[d.key() for d in replayed], autojunk=False)
-        for op, i1, i2, j1, j2 in sm.get_opcodes():
-            if op == "equal":
-                continue
-            a, b = recorded[i1:i2], replayed[j1:j2]
-            for k in range(max(len(a), len(b))):
-                res.differences.append((u, a[k] if k < len(a) else None, b[k] if k < len(b) else None))
-    return res
+        _diff(res, u, recorded, replayed)

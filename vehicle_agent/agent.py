@@ -288,6 +288,8 @@ class VehicleAgent:
         passed = [(v.target, v.meta.version) for v in sched.visits if v.waypoint_seq < seq]
         self.fsm = CollabFSM(self.uav, owned, self._estimate, self._fsm_config(), boot=uuid.uuid4().hex[:6],
                              passed=passed)
+        from swarmlink.record_fsm import tap        # its inputs on uav/<id>/fsm, for `swarm replay --check`
+        tap(self.fsm, self.bus, self.mission, self.wall)
         self._finished = {t for t, _ in passed}
         log.info("agent %s: mission of %d items, %d targets to do", self.uav, len(items), len(owned))
 

@@ -1,0 +1,265 @@
+"""Every input a vehicle agent feeds its collaboration FSM, published on the bus so the recording
+holds it and `swarm replay --check` can re-run the FSM on exactly those inputs.
+
+Why: an agent keeps its judgements local (forecasts, the estimator's quotes, mission-upload
+results, its FSM Config and timers that follow the measured sim rate); rebuilt from transitions they
+are guesses, and guesses report false differences. So `tap(fsm, bus, mission)` wraps one FSM's
+`handle`/`poll` and its estimator and publishes, on swarm/<mission>/uav/<id>/fsm (no agent listens
+there; the recorder taps the whole mission):
+  - `FsmStart` once per FSM (re)build: uav, boot, initial owned targets, passed visits, Config;
+  - `FsmConfig` with the fields of the Config in use that differ from the last ones sent (sent
+    lazily, before the next recorded input: only inputs read it; the floors that follow the
+    measured sim rate change often);
+  - `FsmInput` for each input that produced an output or changed the FSM's state (the event as its
+    wire form, `now`, the estimator's quotes); idle polls and no-op messages (own claims echoed
+    back, requests it does not answer) are not sent, so the cost follows decisions, not traffic.
+Entries travel in `FsmInputs` batches (numbered, so a lost batch shows), flushed at once when a
+decision (a Transition) was made, else after `max_age` wall seconds or `max_entries` entries.
+
+Duck-typed on purpose: swarmlink does not import vehicle_agent. What "changed the state" means is
+`_mark` below, which reads the FSM's fields (vehicle_agent.collab_fsm.CollabFSM); if they are
+not there it records every input (exact, just bigger).
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+import math
+import time
+from dataclasses import field
+from typing import Any, Callable
+
+from swarmlink import bus_keys, bus_messages
+from swarmlink.bus_messages import message
+
+log = logging.getLogger("swarmlink.record_fsm")
+
+
+def fsm_key(mission: str, uav: int | str) -> str:
+    """Where an agent publishes its FSM's inputs (next to its state and event keys)."""
+    return f"{bus_keys.mission_prefix(mission)}/uav/{bus_keys.chunk(uav)}/fsm"
+
+
+@message("fsm_start", 1)
+class FsmStart:
+    """An FSM (re)built from the mission: owned = (target, epoch, x, y, z, deadline, activities)."""
+    uav: int
+    boot: str
+    owned: tuple[tuple[int, int, float, float, float, float, int], ...]
+    passed: tuple[tuple[int, int], ...] = ()
+    config: dict = field(default_factory=dict)
+
+
+@message("fsm_config", 1)
+class FsmConfig:
+    """The fields of the FSM's Config that changed (by name, new values) from here on."""
+    config: dict
+
+
+@message("fsm_input", 1)
+class FsmInput:
+    """One input. kind: bus (msg = the bus message's wire form) | forecast (ends) | inserted (req_id,
+    ok) | finished (target) | poll. quotes: the estimator's answers while handling it, in call order."""
+    kind: str
+    now: float
+    msg: dict = field(default_factory=dict)
+    quotes: tuple[tuple[float, float] | None, ...] = ()
+    peers: tuple[tuple[int, float], ...] = ()     # last heard, changed since the previous record (see _peers_delta)
+    peers_gone: tuple[int, ...] = ()
+    ends: tuple[tuple[int, float, int], ...] = ()
+    req_id: str = ""
+    ok: bool = False
+    target: int = 0
+
+
+@message("fsm_inputs", 1)
+class FsmInputs:
+    """A batch of one FSM's entries (wire forms of FsmStart / FsmConfig / FsmInput); seq = the
+    number of entries this FSM published before these."""
+    uav: int
+    boot: str
+    seq: int
+    entries: tuple[dict, ...]
+
+
+INPUT_TYPES = (FsmInputs,)
+_BIG = 1e300          # stands for +-inf in a forecast (JSON has no infinity; the order is kept)
+
+
+def wire(msg: Any) -> dict:
+    """A registered message as its JSON object (what bus_messages.decode reads back)."""
+    return json.loads(bus_messages.encode(msg))
+
+
+def _finite(x: float) -> float:
+    return x if math.isfinite(x) else math.copysign(_BIG, x) if not math.isnan(x) else _BIG
+
+
+_SKIP = frozenset({"estimator", "handle", "poll", "cfg", "_out", "_peers", "forecast", "_watch"})
+_SCALARS = (int, float, str, bool, type(None))
+PEER_STATES = ("requesting",)             # the states whose inputs read when peers were last heard
+FORECAST_STATES = ("requesting", "awarding")   # the states that read the forecast (offers, retries)
+
+
+def _mark(fsm: Any) -> Any:
+    """What an input may change in a CollabFSM without an output: every field by value (scalars,
+    frozen records) or size (containers: claims closing targets, an offer or decline collected),
+    the watch of handed-over targets with its confirmation times, and the forecast in the states
+    that read it. Not here: the config (sent when it changed) and when peers were last heard (sent
+    as a delta with the inputs that read it, see FsmTap._peers_delta)."""
+    try:
+        d = vars(fsm)
+    except TypeError:
+        return object()                  # unknown FSM: every input counts
+    sig = [v if isinstance(v, _SCALARS) else len(v) if isinstance(v, (dict, set, list, tuple, frozenset)) else v
+           for k, v in d.items() if k not in _SKIP and not callable(v)]
+    w = d.get("_watch")
+    if w:
+        sig.append(tuple((t, getattr(x, "helper", None), getattr(x, "confirmed", None)) for t, x in w.items()))
+    st = d.get("state")
+    if getattr(st, "value", st) in FORECAST_STATES:
+        sig.append(d.get("forecast"))
+    return tuple(sig)
+
+
+def _config(fsm: Any) -> dict:
+    c = getattr(fsm, "cfg", None)
+    return dataclasses.asdict(c) if dataclasses.is_dataclass(c) else {}
+
+
+def _input(ev: Any, now: float, quotes: list) -> FsmInput:
+    name = type(ev).__name__
+    q = tuple(None if x is None else (float(x.finish), float(x.detour)) for x in quotes)
+    if name == "Forecast":
+        return FsmInput("forecast", now, ends=tuple((int(t), _finite(float(e)), int(d)) for t, e, d in ev.ends), quotes=q)
+    if name == "WorkInserted":
+        return FsmInput("inserted", now, req_id=ev.req_id, ok=bool(ev.ok), quotes=q)
+    if name == "WorkFinished":
+        return FsmInput("finished", now, target=int(ev.target), quotes=q)
+    return FsmInput("bus", now, msg=wire(ev), quotes=q)
+
+
+class FsmTap:
+    """Wraps one FSM instance in place (its handle, poll and estimator); see the module docstring."""
+
+    def __init__(self, fsm: Any, publish: Callable[[str, FsmInputs], Any], key: str, *,
+                 wall: Callable[[], float] = time.monotonic, max_age: float = 1.0, max_entries: int = 64):
+        self.fsm, self.publish, self.key, self.wall = fsm, publish, key, wall
+        self.max_age, self.max_entries = max_age, max_entries
+        self.seq = 0                      # entries published
+        self.errors = 0
+        self._pending: list[dict] = []
+        self._since = 0.0
+        self._quotes: list = []
+        self._mirror: dict = dict(self._live_peers())   # peers last heard, as the re-run FSM holds them
+        self._cfg = _config(fsm)
+        self._handle, self._poll, self._estimator = fsm.handle, fsm.poll, fsm.estimator
+        fsm.handle, fsm.poll, fsm.estimator = self.handle, self.poll, self.estimate
+        owned = tuple((int(o.target), int(o.epoch), *map(float, o.position), float(o.deadline), int(o.activities))
+                      for o in fsm.owned.values())
+        passed = tuple(sorted((int(t), int(e)) for t, e in getattr(fsm, "_unreported", {}).items()))
+        self._add(FsmStart(uav=int(fsm.uav), boot=str(fsm.boot), owned=owned, passed=passed, config=self._cfg))
+        self.flush()
+
+    # -- the wrapped calls ----------------------------------------------------------------------
+    def estimate(self, req: Any, now: float) -> Any:
+        q = self._estimator(req, now)
+        self._quotes.append(q)
+        return q
+
+    def handle(self, event: Any, now: float) -> list:
+        before, self._quotes = _mark(self.fsm), []
+        sender = getattr(event, "uav", None) if type(event).__name__ == "Claims" else None
+        reads = self._reads_peers()
+        heard = self._live_peers().get(sender) if reads and sender is not None else None
+        out = self._handle(event, now)        # a refused event raises before any change: not recorded
+        self._note(out, before, lambda: _input(event, now, self._quotes), reads, sender, heard)
+        return out
+
+    def poll(self, now: float) -> list:
+        before, reads = _mark(self.fsm), self._reads_peers()
+        out = self._poll(now)
+        self._note(out, before, lambda: FsmInput("poll", now), reads, None, None)
+        return out
+
+    # -- peers last heard ------------------------------------------------------------------------
+    def _live_peers(self) -> dict:
+        p = getattr(self.fsm, "_peers", None)
+        return p if isinstance(p, dict) else {}
+
+    def _reads_peers(self) -> bool:
+        st = getattr(self.fsm, "state", None)
+        return getattr(st, "value", st) in PEER_STATES
+
+    def _peers_delta(self, sender: Any, heard: Any) -> tuple[tuple, tuple]:
+        """What the re-run FSM must set in its peers-last-heard before this input so it sees what
+        the live one saw: every value that differs from the mirror (what the re-run holds). Claims
+        update it on every sample (N^2 traffic), so it is sent only with inputs that read it."""
+        live = dict(self._live_peers())
+        if sender is not None:                 # the value before this Claims input
+            if heard is None:
+                live.pop(sender, None)
+            else:
+                live[sender] = heard
+        delta = tuple(sorted((int(u), float(t)) for u, t in live.items() if self._mirror.get(u) != t))
+        gone = tuple(sorted(int(u) for u in self._mirror if u not in live))
+        self._mirror = live
+        return delta, gone
+
+    # -- recording -------------------------------------------------------------------------------
+    def _note(self, out: list, before: Any, entry: Callable[[], FsmInput], reads: bool, sender: Any,
+              heard: Any) -> None:
+        try:
+            if out or _mark(self.fsm) != before:
+                cfg = _config(self.fsm)
+                if cfg != self._cfg:
+                    changed = {k: v for k, v in cfg.items() if k not in self._cfg or self._cfg[k] != v}
+                    self._cfg = cfg
+                    self._add(FsmConfig(config=changed))
+                e = entry()
+                if reads:
+                    delta, gone = self._peers_delta(sender, heard)
+                    if delta or gone:
+                        e = dataclasses.replace(e, peers=delta, peers_gone=gone)
+                if sender is not None:         # the re-run sets it too, replaying this Claims
+                    p = self._live_peers()
+                    if sender in p:
+                        self._mirror[sender] = p[sender]
+                self._add(e)
+            decided = any(type(a).__name__ == "Transition" for a in out)
+            if self._pending and (decided or len(self._pending) >= self.max_entries
+                                  or self.wall() - self._since >= self.max_age):
+                self.flush()
+        except Exception:                       # recording must never break the agent
+            self.errors += 1
+            log.exception("fsm tap: could not record an input")
+
+    def _add(self, m: Any) -> None:
+        if not self._pending:
+            self._since = self.wall()
+        self._pending.append(wire(m))
+
+    def flush(self) -> None:
+        """Publish what is pending (one FsmInputs sample)."""
+        if not self._pending:
+            return
+        batch = FsmInputs(uav=int(self.fsm.uav), boot=str(self.fsm.boot), seq=self.seq, entries=tuple(self._pending))
+        self.seq += len(self._pending)
+        self._pending = []
+        try:
+            self.publish(self.key, batch)
+        except Exception as e:                  # a closed bus at shutdown
+            self.errors += 1
+            log.debug("fsm tap: publish failed: %s", e)
+
+
+def tap(fsm: Any, bus: Any, mission: str, wall: Callable[[], float] = time.monotonic) -> FsmTap:
+    """Record every input of `fsm` (a CollabFSM) on `bus` (a swarmlink.bus.Bus) for `swarm replay --check`.
+    Published past the bus's loss injection: the record is for diagnosis, not a protocol message."""
+    def publish(key: str, msg: FsmInputs) -> None:
+        if hasattr(bus, "publish_raw"):
+            bus.publish_raw(key, bus_messages.encode(msg), lossy=False)
+        else:
+            bus.publish(key, msg)
+    return FsmTap(fsm, publish, fsm_key(mission, fsm.uav), wall=wall)
