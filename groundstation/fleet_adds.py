@@ -19,6 +19,7 @@ import uuid
 from dataclasses import dataclass, field
 from typing import Callable
 
+PEER_FRESH = 2.0         # wall s: an agent whose claims are older does not count as live for an offer
 REPLY_WITHIN = 3.0       # wall s: an open offer is answered "offered" by then (the CLI waits 5 s by default)
 
 
@@ -36,6 +37,7 @@ class _Open:
 class _Adds:
     open: dict[int, _Open] = field(default_factory=dict)        # target -> its open offer
     pending: dict[str, int] = field(default_factory=dict)       # command id -> target (resends ignored)
+    claims: dict[int, tuple[float, object]] = field(default_factory=dict)   # uav -> (wall, its last Claims)
 
 
 class TargetAdds:
@@ -93,7 +95,8 @@ class TargetAdds:
         st.open[work.target] = _Open(o, rid, reply, self.wall() + REPLY_WITHIN, replan_finish)
         if rid:
             st.pending[rid] = work.target
-        self._publish(o.start(self.mission_time()))
+        heard = [c for w, c in st.claims.values() if self.wall() - w < PEER_FRESH]
+        self._publish(o.start(self.mission_time(), peers=heard))
         self.say(f"target {work.target}: the re-plan would end it at {replan_finish:.1f} s, after its deadline "
                  f"{work.deadline:g} s: offered to the swarm (request {o.req_id})", "warning")
         self._added(work.target, "offered", finish=replan_finish, request_id=o.req_id)
@@ -102,7 +105,10 @@ class TargetAdds:
     # -- the offers' conversations ---------------------------------------------------------------
     def offer_feed(self, m) -> None:
         """Every collaboration message the runtime hears (groundstation.fleet_ops)."""
+        from swarmlink.collab_messages import Claims
         st = self._adds()
+        if isinstance(m, Claims) and m.uav in self.vehicles:
+            st.claims[m.uav] = (self.wall(), m)
         if not st.open:
             return
         now = self.mission_time()

@@ -12,7 +12,7 @@ noticed by the silence of its claims.
 
     choice = choose(placement)                 # "replan" when the re-plan keeps every deadline, else "offer"
     o = GcsOffer(target, replan_finish=..., now=t, config=offer_config(speed))
-    out = o.start(t)                           # bus messages to publish (HelpRequest, Transition)
+    out = o.start(t, peers=[Claims, ...])      # bus messages to publish (HelpRequest, Transition)
     out = o.handle(msg, t); out = o.poll(t)    # more to publish; o.status says where it stands
     o.status: offering -> handed_over [-> done]   (o.helper, o.finish: who does it, when it expects to end)
               offering -> fallback                (no usable offer, refused, award unanswered)
@@ -86,8 +86,12 @@ class GcsOffer:
         o = self.fsm.owned.get(self.target)
         return max([self.work.epoch] + [e for _, e in self._awarded.values()] + ([o.epoch] if o else []))
 
-    def start(self, now: float) -> list:
+    def start(self, now: float, peers=()) -> list:
+        """peers: the agents' latest Claims. The FSM closes its offer window as soon as every live peer
+        has answered, so it must know them all before it asks, not only those heard during the window."""
         from vehicle_agent.collab_fsm import Forecast
+        for c in peers:
+            self.fsm.handle(c, now)
         return self._step(self.fsm.handle(Forecast(((self.target, self.replan_finish, 0),)), now))
 
     def handle(self, msg, now: float) -> list:

@@ -165,3 +165,19 @@ def test_two_offers_at_once_do_not_cross_talk():
         o.handle(ack(awa), 11.2)
         o.handle(ack(awb), 11.2)
     assert (a.status, a.helper, b.status, b.helper) == (HANDED_OVER, 2, HANDED_OVER, 3)
+
+
+def test_peers_known_before_the_request_keep_the_window_open_for_all_of_them():
+    import pytest
+
+    import swarmlink.collab_messages as cm
+    decline = getattr(cm, "HelpDecline", None)
+    if decline is None:
+        pytest.skip("this tree's protocol has no HelpDecline (no early close)")
+    o = GcsOffer(NewWork(9, POS, 40.0), 70.0, CFG, boot="p")
+    out = o.start(10.0, peers=[Claims(uav=1, owned=((1, 0),), time=9.5), Claims(uav=2, owned=((2, 0),), time=9.6)])
+    [req] = of(out, HelpRequest)
+    out = o.handle(decline(req.req_id, 2, GCS, 9, "no_slack", 10.05), 10.05)    # 1 has not answered yet
+    assert of(out, HelpAward) == [] and o.status == OFFERING
+    [aw] = of(o.handle(offer(req, 1, 30.0), 10.1), HelpAward)                   # now everyone has: award at once
+    assert aw.helper == 1
