@@ -1,14 +1,22 @@
 """The Zenoh key space, in one place so every side (ground station, agents, recorder) agrees.
 
     swarm/<mission>/uav/<id>/state            UavState, each agent ~1-5 Hz
-    swarm/<mission>/uav/<id>/event            agent events (FSM transitions, target done)
+    swarm/<mission>/uav/<id>/event            agent events: FSM transitions, claims (read by the
+                                              ground station and `swarm replay --check`)
+    swarm/<mission>/uav/<id>/claims           the same claims again, alone: what agents subscribe to
+                                              (uav/*/event would make every agent decode every
+                                              peer's transitions, N^2 per collaboration round)
     swarm/<mission>/collab/request/<req>      CollabRequest (<req> = request id)
     swarm/<mission>/collab/offer/<req>/<id>   CollabOffer from helper <id>
     swarm/<mission>/collab/award/<req>        CollabAward
     swarm/<mission>/collab/ack/<req>/<id>     CollabAck from helper <id>
-    swarm/<mission>/collab/done/<req>         CollabDone
+    swarm/<mission>/collab/done/<uav>.t<target>
+                                              TargetDone / TargetSkipped by UAV <uav> (collab_done):
+                                              the publisher's id leads the chunk, as in request ids
+                                              ("<uav>.<boot>.<n>"), so a key ACL can allow UAV k
+                                              exactly swarm/*/collab/{request,award,done}/k.$*
     swarm/<mission>/collab/to/<uav>/<kind>/<req>/<from>
-                                              the same offers/acks addressed to one UAV (collab_to),
+                                              offers, declines and acks addressed to one UAV (collab_to),
                                               so a requester's inbox (collab_inbox) is all it needs:
                                               with collab/** every agent decodes every peer's offer,
                                               N^2 deliveries per round (see bench/bus.py)
@@ -54,6 +62,14 @@ def uav_event(mission: str, uav: int | str) -> str:
     return f"{mission_prefix(mission)}/uav/{chunk(uav)}/event"
 
 
+def uav_claims(mission: str, uav: int | str) -> str:
+    return f"{mission_prefix(mission)}/uav/{chunk(uav)}/claims"
+
+
+def all_claims(mission: str) -> str:
+    return f"{mission_prefix(mission)}/uav/*/claims"
+
+
 def all_states(mission: str) -> str:
     return f"{mission_prefix(mission)}/uav/*/state"
 
@@ -69,10 +85,15 @@ def collab(mission: str, kind: str, request_id: str = "*", uav: int | str | None
 
 
 def collab_to(mission: str, to: int | str, kind: str, request_id: str, uav: int | str) -> str:
-    """A point-to-point collaboration message (offer or ack) addressed to UAV `to`."""
-    if kind not in ("offer", "ack"):
-        raise ValueError(f"only offers and acks are addressed, not {kind!r}")
+    """A point-to-point collaboration message (offer, decline or ack) addressed to UAV `to`."""
+    if kind not in ("offer", "decline", "ack"):
+        raise ValueError(f"only offers, declines and acks are addressed, not {kind!r}")
     return f"{mission_prefix(mission)}/collab/to/{chunk(to)}/{kind}/{chunk(request_id)}/{chunk(uav)}"
+
+
+def collab_done(mission: str, uav: int | str, target: int | str) -> str:
+    """Where UAV `uav` reports a target done (or skipped): its id first, for per-UAV key ACLs."""
+    return f"{mission_prefix(mission)}/collab/done/{chunk(uav)}.t{chunk(target)}"
 
 
 def collab_inbox(mission: str, uav: int | str) -> str:

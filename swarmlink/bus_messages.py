@@ -33,6 +33,7 @@ class _Spec:
     name: str
     version: int
     fields: tuple[tuple[str, Any, bool], ...]   # (field name, type hint, required)
+    checks: tuple[tuple[str, Callable[[Any, str], Any], bool], ...] = ()   # compiled validators of `fields`
 
 
 _REGISTRY: dict[tuple[str, int], _Spec] = {}
@@ -52,7 +53,7 @@ def message(name: str, version: int = 1) -> Callable[[type[T]], type[T]]:
         for f in dataclasses.fields(cls):
             required = f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
             fs.append((f.name, hints[f.name], required))
-        spec = _Spec(cls, name, version, tuple(fs))
+        spec = _Spec(cls, name, version, tuple(fs), tuple((n, _compile(h), r) for n, h, r in fs))
         _REGISTRY[(name, version)] = spec
         _BY_CLASS[cls] = spec
         cls.TYPE = name          # type: ignore[attr-defined]
@@ -142,6 +143,43 @@ def _check(hint: Any, v: Any, where: str) -> Any:
     raise DecodeError(f"{where}: unsupported field type {hint}")  # pragma: no cover (a registry bug)
 
 
+def _compile(hint: Any) -> Callable[[Any, str], Any]:
+    """A validator for one type hint, equivalent to `_check(hint, v, where)` but with the hint's
+    structure resolved once at registration: decoding is on every agent's hot path (N peers' offers
+    and claims per collaboration round)."""
+    if hint is float:
+        def check_float(v: Any, where: str) -> Any:
+            if type(v) is float and math.isfinite(v):
+                return v
+            if type(v) is int:
+                return float(v)
+            return _check(hint, v, where)          # the error message, or an int subclass
+        return check_float
+    if hint in (int, str, bool):
+        def check_exact(v: Any, where: str, t=hint) -> Any:
+            return v if type(v) is t else _check(hint, v, where)
+        return check_exact
+    origin = typing.get_origin(hint)
+    if origin is tuple:
+        args = typing.get_args(hint)
+        if len(args) == 2 and args[1] is Ellipsis:
+            item = _compile(args[0])
+
+            def check_seq(v: Any, where: str) -> Any:
+                if not isinstance(v, list):
+                    return _check(hint, v, where)
+                return tuple(item(x, where) for x in v)
+            return check_seq
+        items = tuple(_compile(a) for a in args)
+
+        def check_tuple(v: Any, where: str) -> Any:
+            if not isinstance(v, list) or len(v) != len(items):
+                return _check(hint, v, where)
+            return tuple(c(x, where) for c, x in zip(items, v))
+        return check_tuple
+    return lambda v, where: _check(hint, v, where)
+
+
 def decode(payload: bytes | bytearray | memoryview | str) -> Any:
     """Bytes -> the registered frozen dataclass. Raises only DecodeError, with a one-line reason."""
     if len(payload) > MAX_PAYLOAD:
@@ -163,12 +201,12 @@ def decode(payload: bytes | bytearray | memoryview | str) -> Any:
         hint = f" (known versions: {known})" if known else ""
         raise DecodeError(f"unknown message type {name!r} v{version}{hint}")
     kwargs = {}
-    for fname, hint, required in spec.fields:
+    for fname, check, required in spec.checks:
         if fname not in d:
             if required:
                 raise DecodeError(f"{name} v{version}: missing field {fname!r}")
             continue
-        kwargs[fname] = _check(hint, d.pop(fname), f"{name}.{fname}")
+        kwargs[fname] = check(d.pop(fname), f"{name}.{fname}")
     if d:
         raise DecodeError(f"{name} v{version}: unknown field(s) {sorted(d)}")
     try:

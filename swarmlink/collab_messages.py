@@ -8,8 +8,9 @@ vanished peers resolve to one owner: the highest (epoch, uav id) claim wins.
 
 Times are mission seconds of the sender's clock; activities are slackmeta masks
 (1 detect | 2 handle | 4 assess). Keys: `topic(msg, mission)` (swarmlink.bus_keys layout): requests,
-awards and done on broadcast keys, offers and acks addressed to the requester's inbox, claims and
-transitions on the sender's uav/<id>/event key.
+awards and done on broadcast keys whose last chunk starts with the sender's UAV id (so a per-UAV
+key ACL can say who may publish them), offers, declines and acks addressed to the requester's
+inbox, claims and transitions on the sender's uav/<id>/event key, claims also on uav/<id>/claims (`topics`).
 """
 from __future__ import annotations
 
@@ -43,6 +44,19 @@ class HelpOffer:
     finish: float
     detour: float                 # extra seconds its own route gets longer by
     valid_for: float
+    time: float = 0.0
+
+
+@message("help_decline", 1)
+class HelpDecline:
+    """A peer that cannot help (no slack, busy in another conversation, owns or closed the target) says
+    so, so the requester can award as soon as every live peer has answered instead of waiting out
+    its offer window."""
+    req_id: str
+    helper: int
+    requester: int
+    target: int
+    reason: str
     time: float = 0.0
 
 
@@ -104,6 +118,13 @@ class Claims:
     closed: tuple[int, ...] = ()
     time: float = 0.0
     taken: tuple[tuple[int, int, int, int, float, float, float, float], ...] = ()
+    relayed: tuple[tuple[int, int, int, int, int, float, float, float, float], ...] = ()
+
+
+# Claims.relayed: (helper, target, epoch, previous owner, activities, x, y, z, deadline) - the `taken`
+# entries of a helper this agent no longer hears (silent for peer_dead_after), repeated for the
+# previous owner: if it restarted after the helper vanished it has no other way to learn that the
+# work it gave away is orphaned (see CollabFSM._on_claims).
 
 
 @message("fsm_transition", 1)
@@ -119,7 +140,7 @@ class Transition:
     time: float = 0.0
 
 
-COLLAB_TYPES = (HelpRequest, HelpOffer, HelpAward, HelpAck, TargetDone, TargetSkipped, Claims, Transition)
+COLLAB_TYPES = (HelpRequest, HelpOffer, HelpDecline, HelpAward, HelpAck, TargetDone, TargetSkipped, Claims, Transition)
 
 
 def topic(msg, mission: str) -> str:
@@ -128,12 +149,23 @@ def topic(msg, mission: str) -> str:
         return bus_keys.collab(mission, "request", msg.req_id)
     if isinstance(msg, HelpOffer):       # point to point: only the requester listens (bus_keys.collab_inbox)
         return bus_keys.collab_to(mission, msg.requester, "offer", msg.req_id, msg.helper)
+    if isinstance(msg, HelpDecline):
+        return bus_keys.collab_to(mission, msg.requester, "decline", msg.req_id, msg.helper)
     if isinstance(msg, HelpAward):
         return bus_keys.collab(mission, "award", msg.req_id)
     if isinstance(msg, HelpAck):
         return bus_keys.collab_to(mission, msg.requester, "ack", msg.req_id, msg.helper)
     if isinstance(msg, (TargetDone, TargetSkipped)):
-        return bus_keys.collab(mission, "done", f"t{msg.target}")
+        return bus_keys.collab_done(mission, msg.uav, msg.target)
     if isinstance(msg, (Claims, Transition)):
         return bus_keys.uav_event(mission, msg.uav)
     raise TypeError(f"{type(msg).__name__} is not a collaboration message")
+
+
+def topics(msg, mission: str) -> tuple[str, ...]:
+    """Every key a collaboration message is published on: Claims go to uav/<id>/claims too, the key
+    agents subscribe to (bus_keys.all_claims), besides uav/<id>/event where the ground station and
+    the recorder's checks read them."""
+    if isinstance(msg, Claims):
+        return bus_keys.uav_claims(mission, msg.uav), topic(msg, mission)
+    return (topic(msg, mission),)

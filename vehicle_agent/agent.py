@@ -26,7 +26,7 @@ from typing import Any
 from swarmlink import bus_keys
 from swarmlink.bus import Bus
 from swarmlink.bus_messages import GcsPlan, UavState
-from swarmlink.collab_messages import COLLAB_TYPES, Claims, Transition, topic
+from swarmlink.collab_messages import COLLAB_TYPES, Claims, Transition, topic, topics
 from swarmlink.geo import geodetic_to_enu
 from swarmlink.mavlink.items import mavlink
 from swarmlink.mavlink.link import Link
@@ -72,7 +72,7 @@ class VehicleAgent:
         self.link_ok = False                   # autopilot heard within Link.lost_after
         keys = [(k, COLLAB_TYPES) for k in bus_keys.collab_broadcast(self.mission)] + [
             (bus_keys.collab_inbox(self.mission, self.uav), COLLAB_TYPES),
-            (f"{bus_keys.mission_prefix(self.mission)}/uav/*/event", COLLAB_TYPES),
+            (bus_keys.all_claims(self.mission), (Claims,)),    # not uav/*/event: peers' transitions are N^2
             (bus_keys.gcs(self.mission, "plan"), (GcsPlan,)),
             (bus_keys.all_states(self.mission), (UavState,))]
         pairs = [bus.inbox(k, types) for k, types in keys]
@@ -436,7 +436,9 @@ class VehicleAgent:
             log.warning("agent %s: %s", self.uav, e)
 
     def _act(self, out: list, now: float) -> None:
-        for m in out:
+        # what a peer waits for (offer, decline, award, ack) goes out before the transitions, which
+        # only the record reads: a round's latency is the sum of such hops
+        for m in sorted(out, key=lambda m: isinstance(m, Transition)):
             if isinstance(m, (InsertWork, RemoveWork)):
                 self._edits.append(m)
                 continue
@@ -459,7 +461,8 @@ class VehicleAgent:
         claims: Claims = self.fsm.claims(now)
         try:
             self.bus.publish(bus_keys.uav_state(self.mission, self.uav), st, droppable=True)
-            self.bus.publish(topic(claims, self.mission), claims, droppable=True)
+            for key in topics(claims, self.mission):
+                self.bus.publish(key, claims, droppable=True)
         except Exception as e:
             log.debug("agent %s: publish failed: %s", self.uav, e)
 

@@ -6,13 +6,14 @@ It knows nothing of Zenoh, MAVLink or threads; like h11's _state.py every (state
 accepts is a row of TRANSITIONS below, and any other pair raises CollabProtocolError.
 
 Roles. As a requester: on a Forecast whose predicted end of an owned target passes its deadline,
-ask for help with the remaining activities (REQUESTING), collect offers for `offer_window`, award
-the best (AWARDING) and resend the award until the helper answers; accepted -> drop the work and
+ask for help with the remaining activities (REQUESTING), collect offers until every live peer
+(heard in claims within `peer_dead_after`) has answered - an offer or a decline - or for at most
+`offer_window`, award the best (AWARDING) and resend the award until the helper answers; accepted -> drop the work and
 watch the helper until the target is done; refused or silent -> take the target back and retry a
 new round, up to `max_rounds`, then apply the policy (continue late - and ask again after
 `retry_after` if still at risk - or skip and report). As a
 helper: offer only when the estimator (flight model + own deadlines) says the work fits in its
-slack (OFFERED), and on the award insert the work into its mission (ACCEPTING) and acknowledge
+slack (OFFERED), else decline at once (also when busy in another conversation), and on the award insert the work into its mission (ACCEPTING) and acknowledge
 only once the mission holds it.
 
 Exactly once rests on ownership epochs: each change of owner bumps the target's epoch (kept in the
@@ -28,8 +29,8 @@ from dataclasses import dataclass, replace
 from enum import Enum
 from typing import Callable, Iterable
 
-from swarmlink.collab_messages import (Claims, HelpAck, HelpAward, HelpOffer, HelpRequest, TargetDone,
-                                       TargetSkipped, Transition)
+from swarmlink.collab_messages import (Claims, HelpAck, HelpAward, HelpDecline, HelpOffer, HelpRequest,
+                                       TargetDone, TargetSkipped, Transition)
 from swarmlink.slackmeta import ALL_ACTIVITIES
 
 Vec3 = tuple[float, float, float]
@@ -49,7 +50,7 @@ class CollabProtocolError(Exception):
 
 @dataclass(frozen=True)
 class Config:
-    offer_window: float = 1.0     # s a requester collects offers
+    offer_window: float = 1.0     # s a requester collects offers at most (less once every live peer answered)
     offer_valid: float = 3.0      # s an offer binds its helper (must be < award_timeout)
     award_retry: float = 0.25     # s between award resends
     award_timeout: float = 5.0    # s without an answer before the requester takes the target back
@@ -140,11 +141,13 @@ TRANSITIONS: dict[tuple[State, type], str] = {
     **{(s, Forecast): "_on_forecast" for s in _ALL},            # acts only in NORMAL
     **{(s, HelpAck): "_ignore" for s in _ALL if s is not AW},
     **{(s, HelpOffer): "_ignore" for s in _ALL if s is not RQ},
-    **{(s, HelpRequest): "_ignore" for s in _ALL if s not in (N, OF)},
+    **{(s, HelpDecline): "_ignore" for s in _ALL if s is not RQ},
+    **{(s, HelpRequest): "_decline_busy" for s in _ALL if s not in (N, OF)},
     **{(s, HelpAward): "_award_from_memory" for s in (N, RQ, AW, AC)},
     (N, HelpRequest): "_consider_request",      # normal -> offered (if it fits the slack)
     (OF, HelpRequest): "_repeat_offer",         # a duplicate request: the offer may have been lost
-    (RQ, HelpOffer): "_collect_offer",
+    (RQ, HelpOffer): "_collect_offer",          # requesting -> awarding once every live peer answered
+    (RQ, HelpDecline): "_collect_decline",
     (AW, HelpAck): "_on_ack",                   # awarding -> normal (handed over) | new round | policy
     (OF, HelpAward): "_on_award",               # offered -> accepting | normal (went to another)
     (AC, WorkInserted): "_on_inserted",         # accepting -> normal (owner, acked) | normal (refused)
@@ -186,6 +189,7 @@ class CollabFSM:
         # conversation of the current state
         self._req: HelpRequest | None = None
         self._offers: dict[int, HelpOffer] = {}
+        self._answered: set[int] = set()     # peers that offered or declined in this round
         self._award: HelpAward | None = None
         self._offer: HelpOffer | None = None
         self._timer = 0.0        # when the state's timer fires
@@ -328,7 +332,7 @@ class CollabFSM:
         self._req = HelpRequest(req_id=f"{self.uav}.{self.boot}.{self._n}", requester=self.uav, target=o.target,
                                 activities=activities, position=o.position, deadline=o.deadline, epoch=o.epoch,
                                 round=rnd, time=now)
-        self._offers = {}
+        self._offers, self._answered = {}, set()
         self._timer = now + self.cfg.offer_window
         self._goto(RQ, "at_risk" if rnd == 1 else "retry", now, o.target, self._req.req_id,
                    f"predicted end {self.forecast.get(o.target, (0,))[0]:.1f}, deadline {o.deadline:.1f}"
@@ -336,9 +340,27 @@ class CollabFSM:
         self._out.append(self._req)
 
     def _collect_offer(self, m: HelpOffer, now: float) -> None:
+        if m.req_id != self._req.req_id or m.requester != self.uav:
+            return
         mine = self.forecast.get(m.target, (float("inf"),))[0]
-        if m.req_id == self._req.req_id and m.requester == self.uav and m.finish < mine:   # only real help
+        if m.finish < mine:                             # only real help
             self._offers[m.helper] = m
+        self._heard_answer(m.helper, now)
+
+    def _collect_decline(self, m: HelpDecline, now: float) -> None:
+        if m.req_id == self._req.req_id and m.requester == self.uav:
+            self._heard_answer(m.helper, now)
+
+    def _heard_answer(self, peer: int, now: float) -> None:
+        """Close the offer window early once every live peer has answered: nothing more can come."""
+        self._answered.add(peer)
+        live = self.live_peers(now)
+        if live and live <= self._answered:
+            self._offers_closed(now)
+
+    def live_peers(self, now: float) -> set[int]:
+        """Peers whose claims were heard within peer_dead_after."""
+        return {u for u, t in self._peers.items() if now - t <= self.cfg.peer_dead_after}
 
     def _offers_closed(self, now: float) -> None:
         r = self._req
@@ -354,7 +376,8 @@ class CollabFSM:
                                 epoch=o.epoch + 1, activities=r.activities, position=r.position,
                                 deadline=r.deadline, time=now)
         self._timer, self._until = now + self.cfg.award_retry, now + self.cfg.award_timeout
-        self._goto(AW, "award", now, r.target, r.req_id, f"helper {best.helper} of {len(self._offers)} offers")
+        self._goto(AW, "award", now, r.target, r.req_id, f"helper {best.helper} of {len(self._offers)} offers"
+                   f"{'' if now >= self._timer else ', all live peers answered'}")
         self._out.append(self._award)
 
     def _award_timer(self, now: float) -> None:
@@ -411,11 +434,24 @@ class CollabFSM:
             self._goto(N, "continue_late", now, r.target, r.req_id, why)
 
     # -- helper ------------------------------------------------------------------------------
+    def _decline(self, m: HelpRequest, now: float, reason: str) -> None:
+        self._out.append(HelpDecline(req_id=m.req_id, helper=self.uav, requester=m.requester, target=m.target,
+                                     reason=reason, time=now))
+
+    def _decline_busy(self, m: HelpRequest, now: float) -> None:
+        if m.requester != self.uav:
+            self._decline(m, now, "busy")
+
     def _consider_request(self, m: HelpRequest, now: float) -> None:
-        if m.requester == self.uav or m.target in self.owned or m.target in self.closed or m.req_id in self._decisions:
+        if m.requester == self.uav:
+            return
+        if m.target in self.owned or m.target in self.closed or m.req_id in self._decisions:
+            self._decline(m, now, "owned" if m.target in self.owned else "closed" if m.target in self.closed
+                          else "answered")
             return
         q = self.estimator(m, now)
         if q is None or q.finish > m.deadline:
+            self._decline(m, now, "no_slack")
             return
         self._req = m
         self._offer = HelpOffer(req_id=m.req_id, helper=self.uav, requester=m.requester, target=m.target,
@@ -427,6 +463,8 @@ class CollabFSM:
     def _repeat_offer(self, m: HelpRequest, now: float) -> None:
         if m.req_id == self._offer.req_id:
             self._out.append(replace(self._offer, time=now))
+        elif m.requester != self.uav:
+            self._decline(m, now, "busy")
 
     def _on_award(self, m: HelpAward, now: float) -> None:
         if m.req_id != self._offer.req_id:

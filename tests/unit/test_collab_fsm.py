@@ -3,8 +3,8 @@ from __future__ import annotations
 
 import pytest
 
-from swarmlink.collab_messages import (Claims, HelpAck, HelpAward, HelpOffer, HelpRequest, TargetDone,
-                                       TargetSkipped, Transition)
+from swarmlink.collab_messages import (Claims, HelpAck, HelpAward, HelpDecline, HelpOffer, HelpRequest,
+                                       TargetDone, TargetSkipped, Transition)
 from swarmlink.slackmeta import ALL_ACTIVITIES, ASSESS, DETECT, HANDLE
 from vehicle_agent.collab_fsm import (TIMERS, TRANSITIONS, CollabFSM, CollabProtocolError, Config, Forecast,
                                       InsertWork, Owned, Quote, RemoveWork, State, WorkFinished, WorkInserted)
@@ -153,7 +153,8 @@ def test_stale_messages_in_every_state_are_ignored():
         assert fsm.handle(m, 0.0) == []
     at_risk(fsm)
     assert fsm.handle(HelpOffer("zz", 2, 1, 7, 1.0, 0.0, 3.0), 10.1) == []
-    assert fsm.handle(HelpRequest("q", 3, 9, 7, POS, 50.0, 0), 10.1) == []     # at risk: no slack to give
+    assert one(fsm.handle(HelpRequest("q", 3, 9, 7, POS, 50.0, 0), 10.1), HelpDecline).reason == "busy"  # at risk
+    assert fsm.handle(HelpDecline("zz", 3, 1, 7, "no_slack"), 10.2) == []       # a decline of another round
 
 
 def test_finishing_the_target_ends_the_request():
@@ -178,15 +179,19 @@ def award(helper=2, req_id="1.b.1", epoch=1):
     return HelpAward(req_id, 1, helper, 7, epoch, ALL_ACTIVITIES, POS, 100.0)
 
 
-def test_helper_offers_only_when_it_fits():
-    assert helper(quote=None).handle(request(), 0.0) == []
-    assert helper(quote=Quote(finish=101.0, detour=1.0)).handle(request(), 0.0) == []   # misses the deadline
+def test_helper_offers_only_when_it_fits_else_declines():
+    def declined(out):
+        d = one(out, HelpDecline)
+        assert (d.helper, d.requester, d.req_id) == (2, 1, "1.b.1") and len(out) == 1
+        return d.reason
+    assert declined(helper(quote=None).handle(request(), 0.0)) == "no_slack"
+    assert declined(helper(quote=Quote(finish=101.0, detour=1.0)).handle(request(), 0.0)) == "no_slack"  # misses it
     h = helper()
-    assert h.handle(request(target=20), 0.0) == []              # its own target
+    assert declined(h.handle(request(target=20), 0.0)) == "owned"              # its own target
     o = one(h.handle(request(), 0.0), HelpOffer)
     assert (o.helper, o.requester, o.finish, o.detour) == (2, 1, 90.0, 12.0) and h.state is State.OFFERED
     assert one(h.handle(request(), 0.5), HelpOffer).req_id == o.req_id                   # duplicate request
-    assert h.handle(request(req_id="3.x.1"), 0.5) == []         # one offer at a time
+    assert one(h.handle(request(req_id="3.x.1"), 0.5), HelpDecline).reason == "busy"   # one offer at a time
 
 
 def test_helper_award_insert_ack_and_idempotent_retries():
@@ -229,7 +234,7 @@ def test_helper_not_chosen_or_expired_refuses_late_awards():
     assert h2.poll(2.9) == []
     assert one(h2.poll(3.0), Transition).event == "offer_expired" and h2.state is State.NORMAL
     assert one(h2.handle(award(), 3.5), HelpAck).accepted is False
-    assert h2.handle(request(), 3.6) == []                      # that request is settled for it
+    assert one(h2.handle(request(), 3.6), HelpDecline).reason == "answered"   # that request is settled for it
 
 
 def test_unknown_award_is_refused_even_in_other_states():
@@ -363,3 +368,45 @@ def test_restarted_agent_reports_work_its_mission_shows_done_unless_peers_knew()
     done = one(fsm.poll(15.0), TargetDone)
     assert (done.target, done.epoch, done.recovered) == (4, 1, True)
     assert fsm.poll(30.0) == [] and fsm.claims(30.0).closed == (3, 4)
+
+
+def claims_from(fsm, *uavs, now=0.0):
+    for u in uavs:
+        fsm.handle(Claims(uav=u, owned=(), time=now), now)
+
+
+def test_award_as_soon_as_every_live_peer_answered():
+    fsm = requester()
+    claims_from(fsm, 2, 3, 4, now=9.0)
+    req = one(at_risk(fsm), HelpRequest)
+    assert fsm.handle(offer(req, 3, finish=95.0), 10.01) == []
+    assert fsm.handle(HelpDecline(req.req_id, 4, 1, 7, "no_slack"), 10.02) == []
+    assert fsm.handle(HelpDecline("other", 2, 1, 7, "busy"), 10.03) == []         # not this round: no answer
+    out = fsm.handle(offer(req, 2, finish=92.0), 10.04)                          # the last live peer
+    a = one(out, HelpAward)
+    assert a.helper == 2 and fsm.state is State.AWARDING and "all live peers answered" in one(out, Transition).note
+
+
+def test_peers_not_heard_within_peer_dead_after_are_not_waited_for():
+    fsm = requester(peer_dead_after=5.0)
+    claims_from(fsm, 2, now=9.0)
+    claims_from(fsm, 3, now=4.0)                                   # silent for 6 s at 10.0
+    assert fsm.live_peers(10.0) == {2}
+    req = one(at_risk(fsm), HelpRequest)
+    assert one(fsm.handle(offer(req, 2), 10.01), HelpAward).helper == 2
+
+
+def test_every_live_peer_declining_starts_the_next_round_at_once():
+    fsm = requester(max_rounds=2)
+    claims_from(fsm, 2, 3, now=9.0)
+    req = one(at_risk(fsm), HelpRequest)
+    fsm.handle(HelpDecline(req.req_id, 2, 1, 7, "no_slack"), 10.01)
+    out = fsm.handle(HelpDecline(req.req_id, 3, 1, 7, "busy"), 10.02)
+    assert one(out, HelpRequest).round == 2 and one(out, Transition).event == "retry"
+
+
+def test_no_known_peer_waits_out_the_window():
+    fsm = requester()
+    req = one(at_risk(fsm), HelpRequest)
+    assert fsm.handle(offer(req, 2), 10.01) == []                  # no claims heard: who else is there?
+    assert one(fsm.poll(11.0), HelpAward).helper == 2
