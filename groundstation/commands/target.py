@@ -6,9 +6,12 @@ import math
 
 HELP = "add a target to the live swarm at execution time"
 DESCRIPTION = """`swarm target add --position X Y Z --deadline D [--id N]`: a target known only now (local ENU
-metres, deadline in mission seconds). The live run inserts it into the remaining route of the UAV
-that finishes it earliest without breaking any deadline (re-planning that UAV and re-uploading its
-mission), or, when none can, where it is least late, and says which."""
+metres, deadline in mission seconds). The live run places it by re-planning the affected UAVs or by
+offering it to the swarm, whichever keeps every deadline: the re-plan (insertion into a remaining
+route, re-uploaded) when it keeps them; else the ground station asks the agents with their own
+collaboration protocol and a UAV whose slack allows it takes it; if none does, the re-plan is
+applied anyway and reported late. The answer names the UAV, its predicted end and the path taken
+("by re-plan", "by swarm offer", "by re-plan after the swarm offer")."""
 
 
 def register(p: argparse.ArgumentParser) -> None:
