@@ -8,16 +8,17 @@
    the ground station (subscriber on the hub session itself) and by a peer agent (another client).
 2. Collaboration round: N agents, each its own Zenoh client session and the real collaboration FSM
    (vehicle_agent.collab_fsm) driven by bus callbacks; agent 1 is at risk, every other agent's
-   estimator says the work fits. The mission upload a helper does before acknowledging is not
-   emulated here (WorkInserted is fed at once), and the offer window is shortened (--window; the
-   FSM's default is 1 s). Times: request -> award received by the chosen helper, and request ->
-   acknowledgement received by the requester; "p99-window" subtracts the fixed offer window.
+   estimator says the work fits. As real agents do, every agent publishes its Claims every 0.5 s
+   (on uav/<id>/claims and uav/<id>/event) and hears every peer's claims, so the requester knows who is
+   live and awards as soon as every live peer has answered (offer or decline); the offer window
+   (--window) is only the upper bound. The mission upload a helper does before acknowledging is
+   not emulated here (WorkInserted is fed at once). Times: request -> award received by the chosen
+   helper, and request -> acknowledgement received by the requester.
    Subscriptions: "inbox" = what the agents do (broadcast requests/awards/done + their own inbox
-   for offers and acks), "collab/**" = every agent hears every offer (N^2 decodes per round).
-   All N agents share one Python process and 2 cores here: at 250 agents the offers of 249
-   helpers take longer than a 10 ms window to be produced, hence the second, longer window.
+   for offers, declines and acks), "collab/**" = every agent hears every offer (N^2 decodes per
+   round). All N agents share one Python process (one GIL) and 2 cores here.
 
-Usage: .venv/bin/python bench/bus.py [--seconds 5] [--rounds 30] [--agents 5,50,250] [--window 0.01]
+Usage: .venv/bin/python bench/bus.py [--seconds 5] [--rounds 30] [--agents 5,50,250] [--window 1.0]
 """
 from __future__ import annotations
 
@@ -109,7 +110,7 @@ def bench_latency(agents: int, hz: float, seconds: float) -> list[tuple[str, int
 def bench_rounds(n_agents: int, rounds: int, window: float, addressed: bool) -> dict[str, float]:
     """addressed=False: every agent subscribes collab/** (offers reach everyone); True: offers and
     acks go to the requester's inbox (bus_keys.collab_to), everyone else hears only broadcasts."""
-    from swarmlink.collab_messages import COLLAB_TYPES, HelpAck, HelpAward, HelpOffer, topic
+    from swarmlink.collab_messages import COLLAB_TYPES, HelpAck, HelpAward, HelpDecline, HelpOffer, topic, topics
     from vehicle_agent.collab_fsm import (CollabFSM, Config, Forecast, InsertWork, Owned, Quote,
                                           Transition, WorkInserted)
 
@@ -125,7 +126,9 @@ def bench_rounds(n_agents: int, rounds: int, window: float, addressed: bool) -> 
     def estimator(req, now):
         return Quote(finish=now + 5.0, detour=1.0)
 
-    fsms = [CollabFSM(i + 1, [], estimator, cfg) for i in range(n_agents)]
+    targets = [Owned(1000 + r, 1, (100.0, 100.0, 30.0), deadline=1e9) for r in range(rounds)]
+    fsms = [CollabFSM(1, targets, estimator, cfg, boot="b")] + \
+        [CollabFSM(i + 1, [], estimator, cfg) for i in range(1, n_agents)]
 
     def run_out(i: int, out: list) -> None:
         for a in out:
@@ -139,11 +142,10 @@ def bench_rounds(n_agents: int, rounds: int, window: float, addressed: bool) -> 
                 run_out(i, more)
                 continue
             try:
-                if addressed and isinstance(a, (HelpOffer, HelpAck)):
-                    key = K.collab_to(MISSION, a.requester, "offer" if isinstance(a, HelpOffer) else "ack",
-                                      a.req_id, a.helper)
-                else:
+                if not addressed or not isinstance(a, (HelpOffer, HelpDecline, HelpAck)):
                     key = topic(a, MISSION)    # every message is published, transitions included
+                else:                          # addressed to the requester's inbox
+                    key = topic(a, MISSION)
             except TypeError:
                 continue                       # a local action (RemoveWork): nothing to send
             buses[i].publish(key, a)
@@ -167,6 +169,7 @@ def bench_rounds(n_agents: int, rounds: int, window: float, addressed: bool) -> 
                 b.subscribe(kx, on_msg(i), types=COLLAB_TYPES)
         else:
             b.subscribe(K.collab_all(MISSION), on_msg(i), types=COLLAB_TYPES)
+        b.subscribe(K.all_claims(MISSION), on_msg(i), types=COLLAB_TYPES)   # as agents do
     # barrier: every agent's subscriptions are live at the hub (250 sessions take a while here)
     ready: set[int] = set()
     for i, b in enumerate(buses):
@@ -186,6 +189,22 @@ def bench_rounds(n_agents: int, rounds: int, window: float, addressed: bool) -> 
             run_out(0, out)
             time.sleep(0.0005)
 
+    def claimer():                       # each agent's periodic claims, at its own phase
+        period, j = 0.5, 0
+        t0 = time.monotonic()
+        while not stop.is_set():
+            i = j % n_agents
+            with locks[i]:
+                c = fsms[i].claims(time.monotonic())
+            for key in topics(c, MISSION):
+                buses[i].publish(key, c, droppable=True)
+            j += 1
+            stop.wait(max(0.0, t0 + j * period / n_agents - time.monotonic()))
+
+    ct = threading.Thread(target=claimer, daemon=True)
+    ct.start()
+    time.sleep(1.0)                      # one claims period: the requester knows its live peers
+
     th = threading.Thread(target=poller, daemon=True)
     th.start()
     to_award, to_ack, offers = [], [], []
@@ -194,9 +213,6 @@ def bench_rounds(n_agents: int, rounds: int, window: float, addressed: bool) -> 
     try:
         for r in range(rounds):
             target = 1000 + r
-            with locks[0]:
-                fsms[0] = CollabFSM(1, [Owned(target, 1, (100.0, 100.0, 30.0), deadline=1e9)], estimator, cfg,
-                                    boot=str(r))
             marks.clear()
             done.clear()
             current["target"] = target
@@ -213,10 +229,13 @@ def bench_rounds(n_agents: int, rounds: int, window: float, addressed: bool) -> 
             to_award.append(marks.get("award", marks["ack"]) - t0)
             to_ack.append(marks["ack"] - t0)
             offers.append(len(fsms[0]._offers) if fsms[0]._offers else 0)
+            while fsms[0].state.value != "normal" and time.monotonic() - t0 < 10:   # the round's last message
+                time.sleep(0.001)
             time.sleep(0.05)
     finally:
         stop.set()
         th.join(timeout=2)
+        ct.join(timeout=2)
         for b in buses:
             b.close()
         hub.close()
@@ -231,8 +250,8 @@ def main() -> int:
     ap.add_argument("--latency-agents", type=int, default=250)
     ap.add_argument("--rounds", type=int, default=30)
     ap.add_argument("--agents", default="5,50,250")
-    ap.add_argument("--window", type=float, default=0.01, help="the FSM's offer window for the round benchmark (s)")
-    ap.add_argument("--big-window", type=float, default=0.1, help="a second, longer window for 50+ agents (s)")
+    ap.add_argument("--window", type=float, default=1.0,
+                    help="the FSM's offer window, an upper bound: rounds end when every live peer answered (s)")
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--one", help=argparse.SUPPRESS)     # internal: N,addressed,rounds,window -> JSON
     a = ap.parse_args()
@@ -251,11 +270,10 @@ def main() -> int:
     print()
     print("Collaboration round (real CollabFSM, all agents in one Python process, upload not emulated)")
     print(f"{'subscriptions':<15}{'agents':>7}{'window':>7}{'rounds':>7}{'offers':>7}{'req->award p50':>16}{'p99':>8}"
-          f"{'req->ack p50':>14}{'p99':>8}{'p99-window':>12}   (ms)")
+          f"{'req->ack p50':>14}{'p99':>8}   (ms)")
     res["rounds"] = []
     sizes = [int(x) for x in a.agents.split(",")]
-    configs = [(True, n, a.window) for n in sizes] + [(True, n, a.big_window) for n in sizes if n >= 50]
-    configs += [(False, n, a.window) for n in sizes if n <= 50] + [(False, n, a.big_window) for n in sizes if n == 50]
+    configs = [(True, n, a.window) for n in sizes] + [(False, n, a.window) for n in sizes if n <= 50]
     for addressed, n, window in configs:
         if True:
             rounds = a.rounds if n <= 50 else max(10, a.rounds // 2)
@@ -269,13 +287,13 @@ def main() -> int:
                 continue
             res["rounds"].append(r)
             if r["failed"] and not r["rounds"]:
-                print(f"{'inbox' if addressed else 'collab/**':<15}{n:>7}{1e3 * window:>7.0f}      0   no round completed "
-                      f"(offers missed the window)", flush=True)
+                print(f"{'inbox' if addressed else 'collab/**':<15}{n:>7}{1e3 * window:>7.0f}      0   no round completed",
+                      flush=True)
                 continue
             print(f"{'inbox' if addressed else 'collab/**':<15}{n:>7}{1e3 * window:>7.0f}"
                   f"{str(r['rounds']) + '/' + str(r['rounds'] + r['failed']):>7}{r['offers']:>7.0f}"
                   f"{1e3 * r['award_p50']:>16.2f}{1e3 * r['award_p99']:>8.2f}"
-                  f"{1e3 * r['ack_p50']:>14.2f}{1e3 * r['ack_p99']:>8.2f}{1e3 * (r['ack_p99'] - window):>12.2f}",
+                  f"{1e3 * r['ack_p50']:>14.2f}{1e3 * r['ack_p99']:>8.2f}",
                   flush=True)
     if a.json:
         print(json.dumps(res))
