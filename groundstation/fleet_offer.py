@@ -40,11 +40,14 @@ def choose(late: bool, collaborate: bool = True) -> str:
 def offer_config(speed: float = 1.0):
     """The requester's timers in mission seconds, with wall-clock floors (like the agents' own, see
     vehicle_agent.agent._fsm_config) so an accelerated run does not outrun bus round trips and the
-    helper's mission upload. Two rounds: a refused award gets one more chance before the fallback."""
+    helper's mission upload. Floors more generous than the agents' (0.5 wall s to collect offers - the
+    window closes early once every live agent has answered - 5 wall s for the helper's upload): the
+    target is late by the re-plan anyway, and a slow answer costs less than a wrong fallback.
+    Two rounds: a refused award gets one more chance before the fallback."""
     from vehicle_agent.collab_fsm import Config
     x = max(1.0, float(speed))
-    return Config(offer_window=max(1.0, 0.3 * x), offer_valid=max(3.0, 2.0 * x), award_retry=max(0.25, 0.05 * x),
-                  award_timeout=max(5.0, 3.0 * x), insert_timeout=max(20.0, 10.0 * x),
+    return Config(offer_window=max(1.0, 0.5 * x), offer_valid=max(3.0, 2.0 * x), award_retry=max(0.25, 0.05 * x),
+                  award_timeout=max(5.0, 5.0 * x), insert_timeout=max(20.0, 10.0 * x),
                   peer_dead_after=max(5.0, 3.0 * x), max_rounds=2, retry_after=0.0, risk_margin=0.0,
                   policy="continue", collaborate=True)
 
