@@ -158,6 +158,7 @@ class TargetAdds:
         elif o.status == FALLBACK and op.handed_epoch and self.epochs.get(tid, 0) > op.handed_epoch:
             o.close(DONE)                           # re-placed already (its helper was lost: fleet_edits._lost)
         elif o.status == FALLBACK:
+            st.open.pop(tid, None)                  # the planner's to place now (fleet_edits._global)
             res = self.replan([NewTarget(tid, self.positions[tid], self.deadlines[tid], o.epoch + 1)])
             got = res["placed"].get(tid)
             why = f"after the swarm offer ({o.why.replace('_', ' ')})"
@@ -172,7 +173,7 @@ class TargetAdds:
             o.close(FALLBACK)
         if o.status in (DONE, FALLBACK):
             self._answer(op, True, f"target {tid}: offered to the swarm (request {o.req_id}), settled: {o.why}")
-            del st.open[tid]
+            st.open.pop(tid, None)
             st.pending.pop(op.rid, None)
         elif op.reply is not None and self.wall() >= op.reply_by:
             self._answer(op, True, f"target {tid}: offered to the swarm (request {o.req_id}); no helper has "

@@ -122,8 +122,9 @@ class MissionEdits(TargetAdds):
         if not uavs:
             return None
         known = {t.id for t in self.scenario.targets}
+        offered = self._adds().open                # being offered to the swarm: not the planner's to place
         extra = tuple(Target(tid, tuple(self.positions[tid]), dl) for tid, dl in self.deadlines.items()
-                      if tid not in known)
+                      if tid not in known and tid not in offered)
         committed = {}
         for u in uavs:
             tr = self.vehicles[u.uav].tracker
