@@ -360,6 +360,8 @@ class Fleet(MissionEdits):
     def close(self) -> None:
         if self.ops is not None:
             self.ops.close()
+        if self.bridge is not None:
+            self.bridge.close()
         self.io.close()
 
     # -- monitoring ----------------------------------------------------------------------------

@@ -11,8 +11,11 @@ vehicles (`--connect`) just the same.
 
 The agents share the hub's Zenoh session (one Bus wrapper each): 250 sessions would cost seconds
 to open and hundreds of threads; Zenoh delivers a session's own puts to its local subscribers.
-Past POOL_ABOVE agents they are stepped by one thread (vehicle_agent.pool.AgentPool) instead of
-one busy thread each, which would starve the two cores.
+Their inboxes go through vehicle_agent.pool.SharedInboxes (one subscriber per key expression, not
+six per agent: Zenoh scans every local subscriber on every put, so 1500 of them made each put in
+the process cost ~0.3 ms). Past POOL_ABOVE agents they are stepped by one thread
+(vehicle_agent.pool.AgentPool, asleep on their sockets) instead of one busy thread each, which
+would starve the two cores.
 Every agent's MAVLink link is recorded too (link name "agent<uav>").
 """
 from __future__ import annotations
@@ -71,6 +74,7 @@ class Embedded:
         self.addresses: dict[int, str] = {}
         self.agents: dict[int, Any] = {}
         self.pool = None
+        self.shared = None                    # SharedInboxes of the agents' buses
         self._retired: list = []              # pooled agents of lost vehicles: no longer stepped
         self._lock = threading.Lock()
 
@@ -103,19 +107,20 @@ class Embedded:
     def _start_agents(self) -> None:
         from vehicle_agent.agent import VehicleAgent
         from vehicle_agent.collab_fsm import Config
+        from vehicle_agent.pool import SharedInboxes
         pooled = len(self.scenario.uavs) > POOL_ABOVE
+        self.shared = SharedInboxes(self.bus.session)
         for u in self.scenario.uavs:
             conn = open_connection(self.addresses[u.id], u.id, 191, self.signing_key)
             if self.recorder is not None:
                 conn = RecordedConnection(conn, self.recorder, f"agent{u.id}")
-            bus = Bus(self.bus.session, owns_session=False, name=f"agent-{u.id}")
+            bus = self.shared.bus(f"agent-{u.id}")
             a = VehicleAgent(profile(self.scenario, u.id), conn, bus, collab=self.collab,
                              config=self.agent_config or Config())
             self.agents[u.id] = a if pooled else a.start()
         if pooled:
             from vehicle_agent.pool import AgentPool
-            # a sweep over n agents costs ~0.1-0.2 ms each: rest in proportion, or they starve the loops
-            self.pool = AgentPool(list(self.agents.values()), poll_wait=min(0.1, 0.0004 * len(self.agents))).start()
+            self.pool = AgentPool(list(self.agents.values())).start()
 
     def stop_agent(self, uav: int) -> None:
         """The agent of a lost vehicle dies with it (it would otherwise keep claiming its targets)."""
@@ -125,7 +130,7 @@ class Embedded:
             return
         log.info("stopping the agent of UAV %s", uav)
         if self.pool is not None:
-            self.pool.agents = [x for x in self.pool.agents if x is not a]   # the pool thread skips it from now on
+            self.pool.remove(a)               # the pool thread skips it from now on
             self._retired.append(a)
             return
         a.stop(timeout=2.0)
@@ -144,6 +149,9 @@ class Embedded:
             self.agents, self._retired = {}, []
         for uav in list(self.agents):
             self.stop_agent(uav)
+        if self.shared is not None:
+            self.shared.close()
+            self.shared = None
         if self.bus is not None:
             self.bus.close()
             self.bus = None
