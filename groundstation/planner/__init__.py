@@ -73,10 +73,37 @@ def solve(inst: Instance, objective: str = "time", solver: str = "sa", seed: int
     ann = Annealer(inst, objective, alpha, beta, gamma, seed)
     starts = [init] if init is not None else [list_schedule(inst), earliest_finish(inst)]
     start = min(starts, key=lambda r: ann_key(ann, r))
+    if objective == "distance" and inst.n >= 2:
+        return _ruin_recreate(inst, ann, start, limit, max_iter, t0, kw)
     res = ann.run(start, time_limit=limit if max_iter is None else None, max_iter=max_iter)
     return evaluate(inst, res.routes, res.waits, solver="sa", runtime_s=time.perf_counter() - t0,
                     iterations=res.iterations, best_at=res.best_at, status="heuristic" if res.key[0] == 0
                     else "late", **kw)
+
+
+SISR_MOVES = 20   # annealer moves one ruin-and-recreate step counts for under max_iter
+
+
+def _ruin_recreate(inst: Instance, ann, start: list[list[int]], limit: float, max_iter: int | None,
+                   t0: float, kw: dict) -> Plan:
+    """Distance plans: SISR ruin-and-recreate annealing (sisr.py), then the move annealer for the
+    last POLISH share of the budget; re-scored by the evaluator."""
+    from groundstation.planner.sisr import RuinRecreate
+    rr = RuinRecreate(inst, seed=kw["seed"])
+    ann.t0_scale = 0.02                      # the polish is a near-greedy descent
+    if max_iter is None:
+        res = rr.run(start, time_limit=limit * (1.0 - POLISH))
+        pol = ann.run(res.routes, time_limit=limit * POLISH, restarts=0)
+    else:
+        res = rr.run(start, time_limit=None, max_iter=max(1, max_iter // SISR_MOVES))
+        pol = ann.run(res.routes, time_limit=None, max_iter=max(1, int(max_iter * POLISH)), restarts=0)
+    its = res.iterations + pol.iterations
+    best_at = res.best_at if pol.best_at == 0 else res.iterations + pol.best_at
+    return evaluate(inst, pol.routes, pol.waits, solver="sa", runtime_s=time.perf_counter() - t0,
+                    iterations=its, best_at=best_at, status="heuristic" if pol.key[0] == 0 else "late", **kw)
+
+
+POLISH = 0.05
 
 
 def ann_key(ann, routes: list[list[int]]) -> tuple:

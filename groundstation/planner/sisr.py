@@ -275,8 +275,6 @@ class RuinRecreate:
             else:
                 touched = [m for m in range(self.M) if self.routes[m] != saved[m]]
                 self.routes = saved
-                for c in removed:
-                    self.own[c] = -1
                 for m in touched:
                     self._refresh(m)
             n_ok += Wt == 0.0
