@@ -31,6 +31,7 @@ class _Open:
     reply_by: float                   # wall
     replan_finish: float
     handed_epoch: int = 0
+    tap: object = None                # swarmlink.record_fsm.FsmTap of its FSM
 
 
 @dataclass
@@ -93,6 +94,8 @@ class TargetAdds:
                      offer_config(self.opt.speed), boot=uuid.uuid4().hex[:6])
         self.epochs[work.target] = work.epoch
         st.open[work.target] = _Open(o, rid, reply, self.wall() + REPLY_WITHIN, replan_finish)
+        from swarmlink.record_fsm import tap      # its inputs on uav/0/fsm, for `swarm replay --check`
+        st.open[work.target].tap = tap(o.fsm, self.bus, self.scenario.mission.name, self.wall)
         if rid:
             st.pending[rid] = work.target
         heard = [c for w, c in st.claims.values() if self.wall() - w < PEER_FRESH]
@@ -172,6 +175,8 @@ class TargetAdds:
                 self._answer(op, True, _placed(tid, uav, finish, self.deadlines[tid], late, f"by re-plan {why}"))
             o.close(FALLBACK)
         if o.status in (DONE, FALLBACK):
+            if op.tap is not None:
+                op.tap.flush()
             self._answer(op, True, f"target {tid}: offered to the swarm (request {o.req_id}), settled: {o.why}")
             st.open.pop(tid, None)
             st.pending.pop(op.rid, None)

@@ -97,3 +97,5 @@ def test_target_added_is_offered_to_the_swarm_and_done_on_time(tmp_path, capsys,
     assert added[0]["finish"] > deadline and added[1]["uav"] == 1 and added[1]["request_id"].startswith("0.")
     assert main(["replay", mcap, "--json"]) == 0
     assert json.loads(capsys.readouterr().out.strip().splitlines()[-1]) == r
+    assert main(["replay", mcap, "--check"]) == 0            # the ground station's FSM (UAV 0) re-run too
+    assert "3 agents" in capsys.readouterr().out
