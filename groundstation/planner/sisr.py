@@ -259,7 +259,7 @@ class RuinRecreate:
                     max(lam / 1.25, lam0 * 1e-2) if share > FEASIBLE_SHARE + 0.1 else lam
                 cur = D + lam * Wt
             saved = [r[:] for r in self.routes]
-            if self.rng.random() < SWAP_P:
+            if self.M > 1 and self.rng.random() < SWAP_P:
                 removed = []
                 self._swap_routes()
             else:
