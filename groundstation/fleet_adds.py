@@ -160,6 +160,13 @@ class TargetAdds:
             o.close(DONE)
         elif o.status == FALLBACK and op.handed_epoch and self.epochs.get(tid, 0) > op.handed_epoch:
             o.close(DONE)                           # re-placed already (its helper was lost: fleet_edits._lost)
+        elif o.status == FALLBACK and self._holder(tid) is not None:
+            h = self._holder(tid)                   # its agent is silent or its ack lost, but the autopilot flies it
+            self.say(f"target {tid}: the swarm offer ended ({o.why}) but UAV {h}'s mission holds it: left there")
+            self._added(tid, "offer", uav=h, request_id=o.req_id)
+            self._answer(op, True, _placed(tid, h, float("nan"), self.deadlines[tid], False, "by swarm offer",
+                                           f"; request {o.req_id}, found in its mission"))
+            o.close(DONE)
         elif o.status == FALLBACK:
             st.open.pop(tid, None)                  # the planner's to place now (fleet_edits._global)
             res = self.replan([NewTarget(tid, self.positions[tid], self.deadlines[tid], o.epoch + 1)])
@@ -184,6 +191,13 @@ class TargetAdds:
             self._answer(op, True, f"target {tid}: offered to the swarm (request {o.req_id}); no helper has "
                                    f"confirmed yet: the outcome follows in the run's log")
 
+    def _holder(self, tid: int) -> int | None:
+        """A live vehicle whose (re-downloaded) mission still has the target to do."""
+        for v in self.alive():
+            if not getattr(v, "written_off", False) and any(x.target == tid for x in v.tracker.remaining()):
+                return v.uav
+        return None
+
     def _answer(self, op: _Open, ok: bool, text: str) -> None:
         if op.reply is not None:
             r, op.reply = op.reply, None
@@ -204,5 +218,5 @@ class TargetAdds:
 
 def _placed(tid: int, uav: int, finish: float, deadline: float, late: bool, how: str, more: str = "") -> str:
     """The operator's reply (`target N -> UAV K, predicted end ...` is what scripts and tests read)."""
-    return (f"target {tid} -> UAV {uav}, predicted end {finish:.1f} s, deadline {deadline:g} s ({how}{more})"
-            + (" (cannot be met)" if late else ""))
+    end = f"predicted end {finish:.1f} s, " if math.isfinite(finish) else ""
+    return f"target {tid} -> UAV {uav}, {end}deadline {deadline:g} s ({how}{more})" + (" (cannot be met)" if late else "")

@@ -28,7 +28,8 @@ class Fleet(TargetAdds):
     def __init__(self, finish=30.0, late=False, collab=True, bus=True):
         self.scenario = SimpleNamespace(obstacles=(), mission=SimpleNamespace(name="m"))
         self.deadlines, self.positions, self.done, self.epochs = {1: 100.0}, {1: (0.0, 0.0, 30.0)}, {}, {}
-        tr = lambda: SimpleNamespace(deadlines={}, stale=lambda: None)        # noqa: E731
+        tr = lambda: SimpleNamespace(deadlines={}, stale=lambda: None, visits=[],   # noqa: E731
+                                     remaining=lambda: [])
         self.vehicles = {u: SimpleNamespace(uav=u, tracker=tr(), want_download=False) for u in (1, 2)}
         self.next_target_id = 2
         self.opt = SimpleNamespace(collab=collab, speed=1.0)
@@ -51,6 +52,9 @@ class Fleet(TargetAdds):
 
     def flying_uavs(self):
         return [1, 2]
+
+    def alive(self):
+        return list(self.vehicles.values())
 
     def _propose(self, targets):
         t = targets[0]
@@ -160,3 +164,18 @@ def test_helper_lost_and_replanned_by_the_fleet_is_not_replanned_twice():
     f.t = 30.0
     f._offers_poll()                                      # then its silence is noticed here too
     assert f.replans == [] and f._adds().open == {}
+
+
+def test_fallback_leaves_a_target_the_helpers_mission_already_holds():
+    f = Fleet(finish=70.0, late=True)
+    f.add()
+    req = f.bus.of(HelpRequest)[0]
+    f.offer_feed(HelpOffer(req.req_id, 1, GCS, 2, 25.0, 4.0, 3.0, 10.1))
+    f.t = 11.0
+    f._offers_poll()                                     # awarded; every ack and claim is lost...
+    f.vehicles[1].tracker.remaining = lambda: [SimpleNamespace(target=2)]   # ...but its mission holds it
+    for k in range(1, 80):
+        f.t = 11.0 + 0.1 * k
+        f._offers_poll()
+    assert f.replans == [] and f._adds().open == {} and f.paths() == ["offered", "offer"]
+    assert f.replies[0][0] and "found in its mission" in f.replies[0][1]
