@@ -10,9 +10,11 @@ SETUP_SIGNING (it carries the key) and for signed frames of unknown messages (ca
 """
 from __future__ import annotations
 
+import json
 import math
 import os
 import threading
+from operator import attrgetter
 from typing import Any, NamedTuple
 
 os.environ.setdefault("MAVLINK20", "1")
@@ -111,6 +113,92 @@ def _jsonable(v: Any) -> Any:
 def message_fields(msg: Any) -> dict[str, Any]:
     """A pymavlink message as a JSON-ready dict of its fields (NaN/inf -> null, bytes -> text)."""
     return {k: _jsonable(getattr(msg, k)) for k in msg.get_fieldnames()}
+
+
+_ENC = json.JSONEncoder(separators=(",", ":"), allow_nan=False)
+_STR = json.encoder.encode_basestring_ascii        # what json.dumps writes for a str
+_NUM, _CHR, _ARR = 0, 1, 2
+
+
+class JsonFields:
+    """The decoded channel's JSON of one message: its fields, then _link _direction _sysid _compid _seq,
+    byte for byte what json.dumps(dict, separators=(",", ":"), allow_nan=False) writes (NaN/inf ->
+    null and bytes -> text via message_fields) - ~3x faster: per message type a %-template of its
+    keys, built once, filled from one attrgetter; anything unusual (a NaN, a bool, bytes) takes the
+    generic path. Not thread-safe (the recorder's writer thread owns one)."""
+
+    def __init__(self) -> None:
+        self._types: dict[type, Any] = {}
+        self._links: dict[str, str] = {}
+        self.generic_used = 0           # messages that took the generic path
+
+    def _template(self, msg: Any) -> Any:
+        names = list(msg.get_fieldnames())
+        cls = type(msg)
+        lengths = dict(zip(getattr(cls, "ordered_fieldnames", ()), getattr(cls, "array_lengths", ())))
+        types = dict(zip(getattr(cls, "fieldnames", ()), getattr(cls, "fieldtypes", ())))
+        if not names or any(n not in types for n in names):
+            return None
+        kinds = tuple(_CHR if types[n] == "char" else _ARR if lengths.get(n, 0) else _NUM for n in names)
+        fmt = "{" + ",".join(f"{_STR(n)}:{'%r' if k == _NUM else '%s'}" for n, k in zip(names, kinds))
+        fmt += ',"_link":%s,"_direction":%s,"_sysid":%r,"_compid":%r,"_seq":%r}'
+        get = attrgetter(*names)
+        return (get if len(names) > 1 else (lambda m, g=get: (g(m),))), fmt, kinds, all(k == _NUM for k in kinds)
+
+    def encode(self, msg: Any, link: str, direction: str, sysid: int, compid: int, seq: int) -> bytes:
+        t = self._types.get(type(msg), False)
+        if t is False:
+            t = self._types[type(msg)] = self._template(msg)
+        if t is not None:
+            get, fmt, kinds, numeric = t
+            vals = get(msg)
+            ok = True
+            if numeric:
+                for v in vals:
+                    c = type(v)
+                    if c is float:
+                        if not math.isfinite(v):
+                            ok = False
+                            break
+                    elif c is not int:
+                        ok = False
+                        break
+            else:
+                out = []
+                for v, k in zip(vals, kinds):
+                    c = type(v)
+                    if k == _CHR and c is str:
+                        out.append(_STR(v))
+                    elif k == _ARR and c is list:
+                        try:
+                            out.append(_ENC.encode(v))
+                        except (ValueError, TypeError):
+                            ok = False
+                            break
+                    elif k == _NUM and (c is int or (c is float and math.isfinite(v))):
+                        out.append(v)
+                    else:
+                        ok = False
+                        break
+                vals = tuple(out)
+            if ok:
+                lj = self._links.get(link)
+                if lj is None:
+                    lj = self._links[link] = _STR(link)
+                return (fmt % (*vals, lj, _STR(direction), sysid, compid, seq)).encode()
+        self.generic_used += 1
+        return self.generic(msg, link, direction, sysid, compid, seq)
+
+    @staticmethod
+    def generic(msg: Any, link: str, direction: str, sysid: int, compid: int, seq: int) -> bytes:
+        """The reference encoding (and the path for anything the template does not take)."""
+        d = {k: getattr(msg, k) for k in msg.get_fieldnames()}
+        d.update(_link=link, _direction=direction, _sysid=sysid, _compid=compid, _seq=seq)
+        try:
+            return json.dumps(d, separators=(",", ":"), allow_nan=False).encode()
+        except (ValueError, TypeError):     # NaN/inf or bytes fields: the slow, careful path
+            d.update(message_fields(msg))
+            return json.dumps(d, separators=(",", ":"), allow_nan=False).encode()
 
 
 _INT_TYPES = {"int8_t", "uint8_t", "int16_t", "uint16_t", "int32_t", "uint32_t", "int64_t", "uint64_t",

@@ -23,18 +23,20 @@ from __future__ import annotations
 
 import json
 import logging
+import math
 import queue
 import threading
 import time
 from pathlib import Path
 from typing import Any, Callable
 
-from mcap.writer import CompressionType, Writer
+from mcap.writer import CompressionType
 
 from swarmlink import record_events
-from swarmlink.record_mavlink import GLOBAL_POSITION_INT, SETUP_SIGNING, Decoder, frame_header, \
-    message_fields, message_schema, strip_signature
+from swarmlink.record_mavlink import GLOBAL_POSITION_INT, SETUP_SIGNING, Decoder, JsonFields, frame_header, \
+    message_schema, strip_signature
 from swarmlink.record_summary import RunTally
+from swarmlink.record_writer import FastWriter
 
 log = logging.getLogger("swarmlink.recorder")
 
@@ -61,6 +63,19 @@ def _dumps(d: Any) -> bytes:
     return json.dumps(d, separators=(",", ":"), allow_nan=False).encode()
 
 
+_FIX = ('{"timestamp":{"sec":%d,"nsec":%d},"frame_id":%s,"latitude":%r,"longitude":%r,"altitude":%r,'
+        '"position_covariance":[0.0,0.0,0.0,0.0,0.0,0.0,0.0,0.0,0.0],"position_covariance_type":0}')
+_STR = json.encoder.encode_basestring_ascii
+
+
+def location_json(uav: Any, lat: float, lon: float, alt: float, t: int) -> bytes:
+    """A foxglove.LocationFix as _dumps writes it, from a template (one per received position)."""
+    if type(t) is int and all((type(v) is float and math.isfinite(v)) or type(v) is int for v in (lat, lon, alt)):
+        return (_FIX % (t // 1_000_000_000, t % 1_000_000_000, _STR(f"uav{uav}"), lat, lon, alt)).encode()
+    return _dumps({"timestamp": record_events.foxglove_time(t), "frame_id": f"uav{uav}", "latitude": lat,
+                   "longitude": lon, "altitude": alt, "position_covariance": [0.0] * 9, "position_covariance_type": 0})
+
+
 class Recorder:
     def __init__(self, path: str | Path, *, chunk_size: int = 64 * 1024, flush_interval: float = 0.5,
                  compression: str = "lz4", decode: bool = True, locations: bool = True,
@@ -69,12 +84,13 @@ class Recorder:
         self.path = str(path)
         Path(self.path).parent.mkdir(parents=True, exist_ok=True)
         self._file = open(self.path, "wb")
-        self._w = Writer(self._file, chunk_size=chunk_size, compression=_COMPRESSION[compression])
+        self._w = FastWriter(self._file, chunk_size=chunk_size, compression=_COMPRESSION[compression])
         self._w.start(profile="", library=LIBRARY)
         self._lock = threading.RLock()      # guards the writer (held by the writer thread)
         self._clock = clock_ns
         self._decode, self._locations = decode, locations
         self._decoder = Decoder()
+        self._json = JsonFields()       # used by the writer thread only
         self._schemas: dict[str, int] = {}
         self._channels: dict[tuple[str, str], int] = {}
         self._seq: dict[int, int] = {}
@@ -197,13 +213,7 @@ class Recorder:
             if msg is None:
                 return
         if self._decode:
-            d = {k: getattr(msg, k) for k in msg.get_fieldnames()}
-            d.update(_link=link, _direction=direction, _sysid=h.sysid, _compid=h.compid, _seq=h.seq)
-            try:
-                data = _dumps(d)
-            except (ValueError, TypeError):     # NaN/inf or bytes fields: the slow, careful path
-                d.update(message_fields(msg))
-                data = _dumps(d)
+            data = self._json.encode(msg, link, direction, h.sysid, h.compid, h.seq)
             name = h.name
             self._add(self._json_channel(f"/mavlink_json/{name}", f"mavlink.{name}",
                                          lambda: message_schema(name)), data, t)
@@ -220,10 +230,8 @@ class Recorder:
         self._add(cid, payload, t)
 
     def _write_location(self, uav: int, lat: float, lon: float, alt: float, t: int) -> None:
-        d = {"timestamp": record_events.foxglove_time(t), "frame_id": f"uav{uav}", "latitude": lat,
-             "longitude": lon, "altitude": alt, "position_covariance": [0.0] * 9, "position_covariance_type": 0}
         self._add(self._json_channel(f"/uav/{uav}/location", "foxglove.LocationFix",
-                                     record_events.FOXGLOVE_LOCATION_FIX), _dumps(d), t)
+                                     record_events.FOXGLOVE_LOCATION_FIX), location_json(uav, lat, lon, alt, t), t)
 
     def _write_event(self, kind: str, ev: dict[str, Any], t: int) -> None:
         level, line = record_events.log_line(ev)
