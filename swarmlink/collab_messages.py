@@ -118,13 +118,16 @@ class Claims:
     closed: tuple[int, ...] = ()
     time: float = 0.0
     taken: tuple[tuple[int, int, int, int, float, float, float, float], ...] = ()
+    given: tuple[tuple[int, int, int, int, float, float, float, float], ...] = ()
     relayed: tuple[tuple[int, int, int, int, int, float, float, float, float], ...] = ()
 
 
-# Claims.relayed: (helper, target, epoch, previous owner, activities, x, y, z, deadline) - the `taken`
-# entries of a helper this agent no longer hears (silent for peer_dead_after), repeated for the
-# previous owner: if it restarted after the helper vanished it has no other way to learn that the
-# work it gave away is orphaned (see CollabFSM._on_claims).
+# Claims.given: (target, epoch, helper, activities, x, y, z, deadline) - work this agent handed over
+# and watches until it is closed. Claims.relayed: (helper, target, epoch, previous owner, activities,
+# x, y, z, deadline) - handovers peers announced (in `taken` or `given`) whose helper this agent no
+# longer hears (silent for peer_dead_after), repeated for the previous owner: if it restarted after
+# the helper vanished - maybe before the helper ever published its claims - it has no other way to
+# learn that the work it gave away is orphaned (see CollabFSM._on_claims).
 
 
 @message("fsm_transition", 1)

@@ -185,6 +185,8 @@ class CollabFSM:
         self._n = 0
         self._peers: dict[int, float] = {}
         self._watch: dict[int, _Watch] = {}
+        self._seen_taken: dict[int, tuple] = {}  # target -> (helper, *taken entry): handovers peers announced,
+                                                 # relayed to the previous owner once the helper is silent
         self._decisions: OrderedDict[str, HelpAck] = OrderedDict()   # helper's answers, for retries
         # conversation of the current state
         self._req: HelpRequest | None = None
@@ -227,8 +229,13 @@ class CollabFSM:
     def claims(self, now: float) -> Claims:
         taken = tuple((t, o.epoch, self.taken_from[t], o.activities, *map(float, o.position), float(o.deadline))
                       for t, o in sorted(self.owned.items()) if t in self.taken_from)
+        given = tuple((t, w.epoch, w.helper, w.owned.activities, *map(float, w.owned.position),
+                       float(w.owned.deadline)) for t, w in sorted(self._watch.items()))
+        dead = self.cfg.peer_dead_after
+        relayed = tuple(e for t, e in sorted(self._seen_taken.items())
+                        if now - self._peers.get(e[0], -float("inf")) > dead and t not in self.closed)
         return Claims(uav=self.uav, owned=tuple(sorted((t, o.epoch) for t, o in self.owned.items())),
-                      closed=tuple(sorted(self.closed)), time=now, taken=taken)
+                      closed=tuple(sorted(self.closed)), time=now, taken=taken, given=given, relayed=relayed)
 
     # -- helpers -----------------------------------------------------------------------------
     def _flush(self) -> list:
@@ -270,10 +277,27 @@ class CollabFSM:
         for t in c.closed:
             self._unreported.pop(t, None)
             self._closed_by_peer(t, now)
-        for t, e, frm, act, x, y, z, dl in c.taken:     # work it took from us: watch it (again, after a restart)
+        for t in [t for t, e in self._seen_taken.items() if e[0] == c.uav and t not in claimed]:
+            del self._seen_taken[t]                    # that helper no longer holds it
+        for t, e, helper, act, x, y, z, dl in c.given:  # what it handed over, as (helper, *taken entry)
+            if helper != self.uav and t not in self.closed and e >= self._seen_taken.get(t, (0, 0, -1))[2]:
+                self._seen_taken[t] = (helper, t, e, c.uav, act, x, y, z, dl)
+        for entry in c.taken:
+            t, e, frm, act, x, y, z, dl = entry
+            if t not in self.closed and e >= self._seen_taken.get(t, (0, 0, -1))[2]:
+                self._seen_taken[t] = (c.uav, *entry)
             if frm == self.uav and t not in self._watch and t not in self.owned and t not in self.closed:
-                self._watch[t] = _Watch(c.uav, e, Owned(t, e, (x, y, z), dl, act), now)
+                self._watch[t] = _Watch(c.uav, e, Owned(t, e, (x, y, z), dl, act), now)   # (again, after a restart)
+        for helper, t, e, frm, act, x, y, z, dl in c.relayed:
+            # work we gave a helper this peer no longer hears: if a restart made us forget it, watch it
+            # now (never confirmed by a relay: only the helper's own claims keep it away from us)
+            if frm == self.uav and helper != self.uav and t not in self._watch and t not in self.owned \
+                    and t not in self.closed:
+                self._watch[t] = _Watch(helper, e, Owned(t, e, (x, y, z), dl, act), now)
         for t, e in claimed.items():
+            seen = self._seen_taken.get(t)
+            if seen is not None and seen[0] != c.uav and e > seen[2]:
+                del self._seen_taken[t]                # owned above that handover's epoch: settled
             mine = self.owned.get(t)
             if mine is not None and (e, c.uav) > (mine.epoch, self.uav):
                 self._lose(t, now, f"uav {c.uav} holds epoch {e}")
@@ -291,6 +315,7 @@ class CollabFSM:
     def _closed_by_peer(self, t: int, now: float) -> None:
         self.closed.add(t)
         self._watch.pop(t, None)
+        self._seen_taken.pop(t, None)
         if t in self.owned:
             self._lose(t, now, "closed by a peer")
 

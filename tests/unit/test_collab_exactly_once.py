@@ -36,7 +36,7 @@ class Agent:
 
 
 class Sim:
-    def __init__(self, seed: int, loss: float, dup: float, restarts: bool, vanish: bool):
+    def __init__(self, seed: int, loss: float, dup: float, restarts: bool, vanish: bool, harsh: bool = False):
         self.rng = random.Random(seed)
         self.loss, self.dup = loss, dup
         self.now = 0.0
@@ -57,7 +57,8 @@ class Sim:
             self.agents[uid] = a
             self.boot(a)
         self.restart_at = sorted(self.rng.uniform(2, 35) for _ in range(self.rng.randint(1, 4))) if restarts else []
-        self.restart_who = [self.rng.choice([3, 4, 5, 6] if vanish else list(self.agents)) for _ in self.restart_at]
+        self.restart_who = [self.rng.choice([3, 4, 5, 6] if vanish and not harsh else list(self.agents))
+                            for _ in self.restart_at]     # harsh: requesters restart while a helper vanishes
         self.vanish = (self.rng.choice([3, 4, 5, 6]), self.rng.uniform(3, 30)) if vanish else None
 
     def boot(self, a: Agent) -> None:
@@ -147,16 +148,21 @@ class Sim:
             self.apply(a, a.fsm.poll(self.now))
 
 
-@pytest.mark.parametrize("seed", range(24))
-def test_every_target_ends_with_exactly_one_owner(seed):
+def run(seed: int, harsh: bool = False) -> Sim:
     rng = random.Random(seed)
-    sim = Sim(seed, loss=rng.choice([0.0, 0.2, 0.3]), dup=0.2, restarts=seed % 3 != 0, vanish=seed % 2 == 0)
+    if harsh:
+        sim = Sim(seed, loss=rng.choice([0.0, 0.2, 0.3]), dup=0.2, restarts=True, vanish=True, harsh=True)
+    else:
+        sim = Sim(seed, loss=rng.choice([0.0, 0.2, 0.3]), dup=0.2, restarts=seed % 3 != 0, vanish=seed % 2 == 0)
     while sim.now < 40.0:
         sim.step(chaos=True)
     sim.loss = sim.dup = 0.0                         # then a calm period to let everything settle
     while sim.now < 70.0:
         sim.step(chaos=False)
+    return sim
 
+
+def check(sim: Sim, seed: int) -> None:
     live = [a for a in sim.agents.values() if a.alive]
     dead_original = set()
     for a in sim.agents.values():
@@ -176,3 +182,19 @@ def test_every_target_ends_with_exactly_one_owner(seed):
             assert len(holders) == 1, f"target {t} held by {holders} (seed {seed})"
     # collaboration really happened
     assert sum(a.fsm.granted for a in live if a.troubled) + len(sim.done) > 0
+
+
+@pytest.mark.parametrize("seed", range(24))
+def test_every_target_ends_with_exactly_one_owner(seed):
+    check(run(seed), seed)
+
+
+# Harsh runs: anyone restarts, a helper vanishes. Without Claims.given/relayed 13 of the first 1000
+# harsh seeds lost a target (45, 71 and 170 among the first 200): the requester restarted within
+# peer_dead_after of its helper vanishing, so the watch on the handed-over work lived only in its
+# memory and the dead helper's claims could not teach it again. 984: the helper vanished before it
+# ever published claims holding the work, so only the requester's own `given` could tell peers.
+# Peers now relay the handovers of a helper they no longer hear; 0 of 1000 lose a target.
+@pytest.mark.parametrize("seed", [45, 71, 170, 984])
+def test_harsh_requester_restart_while_its_helper_vanishes(seed):
+    check(run(seed, harsh=True), seed)

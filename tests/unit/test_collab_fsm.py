@@ -410,3 +410,34 @@ def test_no_known_peer_waits_out_the_window():
     req = one(at_risk(fsm), HelpRequest)
     assert fsm.handle(offer(req, 2), 10.01) == []                  # no claims heard: who else is there?
     assert one(fsm.poll(11.0), HelpAward).helper == 2
+
+
+def test_peers_relay_a_vanished_helpers_handover_to_the_restarted_requester():
+    fsm = requester()
+    req, aw = to_awarding(fsm)
+    fsm.handle(HelpAck(req.req_id, 2, 1, 7, 1, True), 11.1)
+    given = fsm.claims(11.2)
+    assert given.given == ((7, 1, 2, ALL_ACTIVITIES, *POS, 100.0),)
+    peer = CollabFSM(3, [], lambda r, n: None)
+    peer.handle(Claims(2, (), time=11.0), 11.0)                   # the helper, last heard before it took the work
+    peer.handle(given, 11.2)
+    assert peer.claims(15.9).relayed == ()                        # helper heard 4.9 s ago: nothing to relay
+    relay = peer.claims(16.1)
+    assert relay.relayed == ((2, 7, 1, 1, ALL_ACTIVITIES, *POS, 100.0),)
+    fresh = CollabFSM(1, [], lambda r, n: None)                   # the requester restarted: it forgot
+    fresh.handle(relay, 16.2)
+    fresh.handle(relay, 18.0)                                     # a relay never confirms the helper
+    assert fresh.poll(21.1) == []
+    ins = one(fresh.poll(21.3), InsertWork)                       # its own peer_dead_after: reclaim above
+    assert (ins.target, ins.epoch, ins.reason) == (7, 2, "reclaim")
+    peer.handle(fresh.claims(21.4), 21.4)                         # owned above the handover: settled
+    assert peer.claims(21.5).relayed == ()
+
+
+def test_a_relay_is_ignored_while_the_helper_itself_confirms():
+    fresh = CollabFSM(1, [], lambda r, n: None)
+    fresh.handle(Claims(3, (), relayed=((2, 7, 1, 1, ALL_ACTIVITIES, *POS, 100.0),), time=0.0), 0.0)
+    fresh.handle(Claims(2, ((7, 1),), time=4.0), 4.0)             # alive after all, and it holds the work
+    assert fresh.poll(8.0) == []
+    fresh.handle(Claims(2, (), closed=(7,), time=8.5), 8.5)       # and finished it
+    assert fresh.poll(100.0) == [] and 7 in fresh.closed
