@@ -5,7 +5,9 @@ Traffic model of one emulated vehicle (per second, as the emulator and toolchain
 received HEARTBEAT 1, GLOBAL_POSITION_INT 5, SYS_STATUS 1, MISSION_CURRENT 1, ATTITUDE 1; sent GCS
 HEARTBEAT 1; one UavState bus sample. Every frame is a real pymavlink frame. A recorded frame
 becomes 2 records (raw + decoded JSON), a received GLOBAL_POSITION_INT 3 (+ foxglove.LocationFix).
-Zero loss = every record written is read back, each channel's sequence numbers gapless.
+Zero loss = every record written is read back, each channel's sequence numbers gapless. "per CPU s" =
+records per second of CPU the process used (producer and writer threads): steadier than wall-clock
+rates on a shared machine.
 
 Usage: .venv/bin/python bench/recorder.py [--seconds 3] [--cpu-seconds 10] [--vehicles 250] [--million 1000000]
 """
@@ -89,12 +91,14 @@ def cpu() -> float:
 
 # ------------------------------------------------------------------------------------------------
 
-def bench_throughput(tmp: str, seconds: float, items: list[tuple]) -> list[tuple]:
+def bench_throughput(tmp: str, seconds: float, items: list[tuple], parsed: list[tuple]) -> list[tuple]:
     rows = []
     bus = [it for it in items if it[0] == "zenoh"]
     mav = [it for it in items if it[0] == "mavlink"]
+    mav_parsed = [it for it in parsed if it[0] == "mavlink"]
     cases = [("raw MAVLink frames only", mav, dict(decode=False, locations=False), 1),
              ("MAVLink raw + decoded JSON + LocationFix", mav, {}, 1),
+             ("  the same from pymavlink messages", mav_parsed, {}, 1),
              ("bus samples (Zenoh tap)", bus, {}, 1),
              ("mixed fleet traffic", items, {}, 1),
              ("mixed fleet traffic, 4 writer threads", items, {}, 4)]
@@ -120,9 +124,9 @@ def bench_throughput(tmp: str, seconds: float, items: list[tuple]) -> list[tuple
         for t in ts:
             t.join()
         written = rec.close()
-        dt = time.perf_counter() - t0
+        dt, used = time.perf_counter() - t0, cpu() - c0
         back, gaps = verify(path)
-        rows.append((name, sum(fed) / dt, written / dt, written - back, gaps))
+        rows.append((name, sum(fed) / dt, written / dt, written / used, written - back, gaps))
         os.unlink(path)
     return rows
 
@@ -202,10 +206,12 @@ def main() -> int:
     print(f"load average before: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores (shared machine: figures vary)")
     with tempfile.TemporaryDirectory(prefix="bench-rec-") as tmp:
         items = [it for sec in fleet_seconds(20, 2) for it in sec]
-        print(f"Sustained recording, {a.seconds:g} s per case (target >= 50k records/s, zero loss)")
-        print(f"{'workload':<42}{'inputs/s':>10}{'records/s':>11}{'lost':>6}{'gaps':>6}")
-        for name, ips, rps, lost, gaps in bench_throughput(tmp, a.seconds, items):
-            print(f"{name:<42}{ips:>10.0f}{rps:>11.0f}{lost:>6}{gaps:>6}", flush=True)
+        parsed = [it for sec in fleet_seconds(20, 2, parsed=True) for it in sec]
+        print(f"Sustained recording, {a.seconds:g} s per case (target >= 50k records/s, zero loss; the fleet hands "
+              f"the recorder pymavlink messages its links parsed anyway)")
+        print(f"{'workload':<42}{'inputs/s':>10}{'records/s':>11}{'per CPU s':>11}{'lost':>6}{'gaps':>6}")
+        for name, ips, rps, rpc, lost, gaps in bench_throughput(tmp, a.seconds, items, parsed):
+            print(f"{name:<42}{ips:>10.0f}{rps:>11.0f}{rpc:>11.0f}{lost:>6}{gaps:>6}", flush=True)
         print()
         print(f"CPU share recording {a.vehicles} vehicles' traffic for {a.cpu_seconds} s in real time "
               f"(target < 20% of one core)")
