@@ -70,13 +70,18 @@ class VehicleAgent:
         self._stalled_since: float | None = None
         self.autopilot = (self.uav, autopilot_compid)
         self.link_ok = False                   # autopilot heard within Link.lost_after
-        keys = [(k, COLLAB_TYPES) for k in bus_keys.collab_broadcast(self.mission)] + [
+        # the FSM's own lock: collaboration messages are handled on the bus's thread as they arrive
+        # (a round is several hops; a polled queue would add up to a step's wait to each), everything
+        # else on the agent's thread in step()
+        self._lock = threading.RLock()
+        collab = [(k, COLLAB_TYPES) for k in bus_keys.collab_broadcast(self.mission)] + [
             (bus_keys.collab_inbox(self.mission, self.uav), COLLAB_TYPES),
-            (bus_keys.all_claims(self.mission), (Claims,)),    # not uav/*/event: peers' transitions are N^2
-            (bus_keys.gcs(self.mission, "plan"), (GcsPlan,)),
-            (bus_keys.all_states(self.mission), (UavState,))]
-        pairs = [bus.inbox(k, types) for k, types in keys]
-        self._queues, self._subs = tuple(q for q, _ in pairs), [sub for _, sub in pairs]
+            (bus_keys.all_claims(self.mission), (Claims,))]    # not uav/*/event: peers' transitions are N^2
+        polled = [(bus_keys.gcs(self.mission, "plan"), (GcsPlan,)), (bus_keys.all_states(self.mission), (UavState,))]
+        self._subs = [bus.subscribe(k, self._on_bus, types) for k, types in collab]
+        pairs = [bus.inbox(k, types) for k, types in polled]
+        self._queues = tuple(q for q, _ in pairs)
+        self._subs += [sub for _, sub in pairs]
         self._saw_takeoff = False              # watched the mission start (else: joined it late)
         self._past_takeoff: float | None = None
         self._started_wall = wall()
@@ -145,9 +150,20 @@ class VehicleAgent:
     def step(self, wait: float | None = None) -> None:
         wall = self.wall()
         wait = self.poll_wait if wait is None else wait
-        for m in self.link.poll(wall) + self.client.poll(wall):
+        with self._lock:
+            out = self.link.poll(wall) + self.client.poll(wall)
+        for m in out:
             self.conn.send(m)
-        for msg in self.conn.receive(wait):
+        received = self.conn.receive(wait)           # the only wait, outside the lock
+        with self._lock:
+            self._step(wall, received)
+
+    def _on_bus(self, key: str, m: Any) -> None:
+        with self._lock:
+            self._bus_message(m)
+
+    def _step(self, wall: float, received: list) -> None:
+        for msg in received:
             self.link.handle(msg, self.wall())
             for m in self.client.handle(msg, self.wall()):
                 self.conn.send(m)
