@@ -86,8 +86,10 @@ def _bus_samples(path: str) -> tuple[Recording, list[tuple[int, str, Any]]]:
     rec = Recording(path)
     out = []
     for ch, m in iter_messages(path, rec):
-        if ch.topic.startswith("/") or ch.message_encoding != "json":
-            continue
+        t = ch.topic
+        if t.startswith("/") or ch.message_encoding != "json" or not (
+                "/collab/" in t or t.endswith("/event") or t.endswith("/fsm")):
+            continue                              # MAVLink, states, ground station: not FSM inputs
         try:
             out.append((m.log_time, ch.topic, bus_messages.decode(m.data)))
         except bus_messages.DecodeError:
