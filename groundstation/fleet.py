@@ -5,8 +5,8 @@
     result = fleet.run()        # the `swarm run --json` object (design.md section 3)
 
 Phases, each over all vehicles at once (one selector loop, groundstation.fleet_link):
-connect (first HEARTBEAT of each) -> upload every mission in parallel -> verify each by download ->
-GUIDED, arm, take off to the start altitude together -> AUTO together: that instant is mission time 0,
+connect (first HEARTBEAT of each), upload and verify by download, pipelined per vehicle
+(groundstation.fleet_prepare) -> GUIDED, arm, take off to the start altitude together -> AUTO together: that instant is mission time 0,
 published with the plan on the bus for the agents -> monitor until every target is done or the
 mission cannot finish (sim-time horizon, or no vehicle left).
 
@@ -20,7 +20,6 @@ mission time is lost and its remaining targets are re-planned onto the others
 from __future__ import annotations
 
 import logging
-import math
 import time
 from dataclasses import dataclass, field
 from typing import Any, Callable
@@ -29,7 +28,8 @@ from groundstation.fleet_edits import MissionEdits
 from groundstation.fleet_events import CollabEvents
 from groundstation.fleet_link import MODE, FleetIO, VehicleLink
 from groundstation.fleet_track import Tracker
-from groundstation.missionplan import build_missions, decode_mission
+from groundstation.fleet_prepare import mission_difference  # noqa: F401  (re-exported)
+from groundstation.missionplan import build_missions
 from groundstation.scenario import Scenario
 from swarmlink import record_events
 from swarmlink.mavlink.items import mavlink as M
@@ -200,63 +200,12 @@ class Fleet(MissionEdits):
             raise FleetError(f"{what} refused: " + "; ".join(failed[:5]))
 
     # -- phases --------------------------------------------------------------------------------
-    def connect(self) -> None:
-        self.state = "connecting"
-        quiet = lambda: [v.uav for v in self.vehicles.values() if not v.link.heard]  # noqa: E731
-        if not self.io.run_until(lambda: not quiet(), self.opt.connect_timeout, idle=self._idle):
-            names = ", ".join(f"{u} ({self.vehicles[u].link.address})" for u in quiet()[:8])
-            raise FleetError(f"no heartbeat within {self.opt.connect_timeout:g} s from UAV {names}")
-        for v in self.vehicles.values():
-            self.event("link", time=0.0, uav=v.uav, state="up")
-        self._mark("connected")
-
-    def _windowed(self, start_op, uavs: list[int], what: str) -> dict:
-        """Run one mission operation per vehicle, at most `opt.window` in flight (a 250-vehicle burst
-        would starve the loops on two cores into protocol timeouts); returns {uav: finished op}."""
-        queue, running, done = list(uavs), {}, {}
-
-        def advance() -> bool:
-            for u in [u for u, op in running.items() if op.done]:
-                done[u] = running.pop(u)
-            while queue and len(running) < self.opt.window:
-                u = queue.pop(0)
-                running[u] = start_op(u)
-            return not queue and not running
-        self._pump(advance, 60 + 0.2 * len(uavs), what)
-        return done
-
-    def upload(self) -> None:
-        """Every mission in parallel (windowed), retried up to 3 times, then every one verified by download."""
+    def prepare(self) -> None:
+        """Connect, upload and verify, each vehicle as soon as it is heard (groundstation.fleet_prepare)."""
+        from groundstation.fleet_prepare import Preparation
         self.state = "uploading"
-        missions = build_missions(self.scenario, self.plan)
-        for attempt in range(3):
-            todo = [v.uav for v in self.vehicles.values() if not v.items]
-            if not todo:
-                break
-            ops = self._windowed(lambda u: self.vehicles[u].link.mission.upload(missions[u]), todo,
-                                 "uploading missions")
-            for u, op in ops.items():
-                if op.result.ok:
-                    self.vehicles[u].items = list(missions[u])
-                    self.event("mission_uploaded", time=0.0, uav=u, items=len(missions[u]))
-                elif attempt == 2:
-                    raise FleetError(f"mission upload to UAV {u} failed: {op.result.message}")
-                else:
-                    log.info("upload to UAV %s failed (%s): retrying", u, op.result.message)
-        self._mark("uploaded")
-        ops = self._windowed(lambda u: self.vehicles[u].link.mission.download(), list(self.vehicles),
-                             "verifying missions")
-        for u, op in ops.items():
-            v = self.vehicles[u]
-            if not op.result.ok:
-                raise FleetError(f"mission download from UAV {u} failed: {op.result.message}")
-            diff = mission_difference(v.items, list(op.items))
-            if diff:
-                raise FleetError(f"UAV {u}: the mission read back differs from the one uploaded: {diff}")
-            v.tracker.set_schedule(decode_mission(self.scenario, op.items))
-            for vis in v.tracker.schedule.visits:
-                self.epochs[vis.target] = max(self.epochs.get(vis.target, 0), vis.meta.version)
-        self._mark("verified")
+        prep = Preparation(self, build_missions(self.scenario, self.plan))
+        self._pump(prep.advance, prep.timeout, "uploading missions")
 
     def take_off(self) -> None:
         """GUIDED, arm, take off to the start altitude: all vehicles at once; wait until all are up."""
@@ -334,8 +283,7 @@ class Fleet(MissionEdits):
         """All phases; returns the `swarm run --json` object (without the recorder's mcap fields filled
         when there is no recorder)."""
         try:
-            self.connect()
-            self.upload()
+            self.prepare()
             if self.opt.takeoff:
                 self.take_off()
             self.start()
@@ -400,17 +348,3 @@ class Fleet(MissionEdits):
         if uav in self.vehicles:
             self.vehicles[uav].tracker.done.add(target)
         self.event("target_done", **f)
-
-
-def mission_difference(sent: list, got: list) -> str:
-    """'' when a downloaded mission equals the uploaded one (float32 params compared with tolerance)."""
-    if len(sent) != len(got):
-        return f"{len(got)} items instead of {len(sent)}"
-    for a, b in zip(sent, got):
-        if (a.seq, a.frame, a.command, int(a.x), int(a.y)) != (b.seq, b.frame, b.command, int(b.x), int(b.y)):
-            return f"item {a.seq} differs"
-        for pa, pb in ((a.param1, b.param1), (a.param2, b.param2), (a.param3, b.param3), (a.param4, b.param4),
-                       (a.z, b.z)):
-            if not math.isclose(pa, pb, rel_tol=1e-5, abs_tol=1e-3):
-                return f"item {a.seq} parameters differ"
-    return ""
