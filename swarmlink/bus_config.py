@@ -92,6 +92,9 @@ class BusConfig:
             # Fail fast on a wrong address instead of retrying for ever at open time.
             c.insert_json5("connect/timeout_ms", "5000")
             c.insert_json5("connect/exit_on_failure", "true")
+        else:
+            # nothing to scout (multicast off) or connect to: open at once, not after the 500 ms scouting delay
+            c.insert_json5("scouting/delay", "0")
         return c
 
 
