@@ -107,139 +107,176 @@ def bench_latency(agents: int, hz: float, seconds: float) -> list[tuple[str, int
 # ------------------------------------------------------------------------------------------------
 # 2. collaboration round with the real FSM
 
-def bench_rounds(n_agents: int, rounds: int, window: float, addressed: bool) -> dict[str, float]:
-    """addressed=False: every agent subscribes collab/** (offers reach everyone); True: offers and
-    acks go to the requester's inbox (bus_keys.collab_to), everyone else hears only broadcasts."""
-    from swarmlink.collab_messages import COLLAB_TYPES, HelpAck, HelpAward, HelpDecline, HelpOffer, topic, topics
-    from vehicle_agent.collab_fsm import (CollabFSM, Config, Forecast, InsertWork, Owned, Quote,
-                                          Transition, WorkInserted)
+class Group:
+    """The agents `ids` hosted by this process: each its own Zenoh client session and real CollabFSM,
+    driven by bus callbacks (as vehicle_agent.agent does), claims every 0.5 s at its own phase.
+    Agent 1 is the requester (owns one target per round); every other agent's estimator says the
+    work fits; the helper's mission upload is not emulated (WorkInserted at once)."""
 
-    cfg = Config(offer_window=window)
+    def __init__(self, endpoint: str, ids: list[int], rounds: int, window: float, addressed: bool,
+                 on_award=None, on_ack=None):
+        from swarmlink.collab_messages import COLLAB_TYPES, HelpAward, topic, topics
+        from vehicle_agent.collab_fsm import CollabFSM, Config, InsertWork, Owned, Quote, Transition, WorkInserted
+
+        cfg = Config(offer_window=window)
+        self.ids, self.stop = ids, threading.Event()
+        self.buses = {u: Bus.open(BusConfig.client(endpoint), name=f"a{u}") for u in ids}
+        self.locks = {u: threading.Lock() for u in ids}
+
+        def estimator(req, now):
+            return Quote(finish=now + 5.0, detour=1.0)
+
+        targets = [Owned(1000 + r, 1, (100.0, 100.0, 30.0), deadline=1e9) for r in range(rounds)]
+        self.fsms = {u: CollabFSM(u, targets if u == 1 else [], estimator, cfg, boot="b") for u in ids}
+
+        def run_out(u: int, out: list) -> None:
+            for a in sorted(out, key=lambda m: isinstance(m, Transition)):   # as the agent: peers' first
+                if isinstance(a, Transition) and a.uav == 1 and a.event == "handed_over" and on_ack:
+                    on_ack(a.target, time.monotonic())
+                if isinstance(a, InsertWork):      # mission upload not emulated: done at once
+                    with self.locks[u]:
+                        more = self.fsms[u].handle(WorkInserted(a.req_id, True), time.monotonic())
+                    run_out(u, more)
+                    continue
+                try:
+                    key = topic(a, MISSION)        # every message is published, transitions included
+                except TypeError:
+                    continue                       # a local action (RemoveWork): nothing to send
+                self.buses[u].publish(key, a)
+        self.run_out = run_out
+
+        def on_msg(u: int):
+            def cb(key, msg):
+                now = time.monotonic()
+                if isinstance(msg, HelpAward) and msg.helper == u and on_award:
+                    on_award(msg.target, now)
+                with self.locks[u]:
+                    try:
+                        out = self.fsms[u].handle(msg, now)
+                    except Exception:
+                        return
+                run_out(u, out)
+            return cb
+
+        for u, b in self.buses.items():
+            keys = K.collab_broadcast(MISSION) + (K.collab_inbox(MISSION, u),) if addressed else (K.collab_all(MISSION),)
+            for kx in keys + (K.all_claims(MISSION),):                         # claims: as agents do
+                b.subscribe(kx, on_msg(u), types=COLLAB_TYPES)
+
+        def claimer():
+            period, j, t0 = 0.5, 0, time.monotonic()
+            while not self.stop.is_set():
+                u = ids[j % len(ids)]
+                with self.locks[u]:
+                    c = self.fsms[u].claims(time.monotonic())
+                for key in topics(c, MISSION):
+                    self.buses[u].publish(key, c, droppable=True)
+                j += 1
+                self.stop.wait(max(0.0, t0 + j * period / len(ids) - time.monotonic()))
+
+        def poller():                      # the requester's timers (window upper bound, award resends)
+            while not self.stop.is_set():
+                with self.locks[1]:
+                    out = self.fsms[1].poll(time.monotonic())
+                run_out(1, out)
+                time.sleep(0.0005)
+
+        self.threads = [threading.Thread(target=claimer, daemon=True)]
+        if 1 in ids:
+            self.threads.append(threading.Thread(target=poller, daemon=True))
+        for t in self.threads:
+            t.start()
+
+    def close(self) -> None:
+        self.stop.set()
+        for t in self.threads:
+            t.join(timeout=2)
+        for b in self.buses.values():
+            b.close()
+
+
+def serve(endpoint: str, ids: list[int], rounds: int, window: float, addressed: bool) -> None:
+    """A child process hosting helpers `ids` until stdin closes; prints their award times (CLOCK_MONOTONIC
+    is system-wide on Linux, so the parent can compare them with its own)."""
+    awards: dict[int, float] = {}
+    g = Group(endpoint, ids, rounds, window, addressed,
+              on_award=lambda t, now: awards.setdefault(t, now))
+    print("ready", flush=True)
+    sys.stdin.read()
+    g.close()
+    print(json.dumps(awards), flush=True)
+
+
+def bench_rounds(n_agents: int, rounds: int, window: float, addressed: bool, procs: int = 0) -> dict[str, float]:
+    """procs 0: all agents in this process; else agent 1 here, the helpers split over `procs` child
+    processes. addressed=False: every agent subscribes collab/** (offers reach everyone); True:
+    offers, declines and acks go to the requester's inbox, everyone else hears only broadcasts."""
+    from vehicle_agent.collab_fsm import Forecast
+
     session, hubcfg = open_hub()
     hub = Bus(session, name="hub")
-    buses = [Bus.open(BusConfig.client(hubcfg.endpoint), name=f"a{i + 1}") for i in range(n_agents)]
-    locks = [threading.Lock() for _ in range(n_agents)]
-    marks: dict[str, float] = {}
-    current = {"target": None}          # marks count only for this round's target (not stale retries)
+    awards: dict[int, float] = {}
+    acks: dict[int, float] = {}
     done = threading.Event()
 
-    def estimator(req, now):
-        return Quote(finish=now + 5.0, detour=1.0)
+    def on_ack(t: int, now: float) -> None:
+        acks.setdefault(t, now)
+        done.set()
 
-    targets = [Owned(1000 + r, 1, (100.0, 100.0, 30.0), deadline=1e9) for r in range(rounds)]
-    fsms = [CollabFSM(1, targets, estimator, cfg, boot="b")] + \
-        [CollabFSM(i + 1, [], estimator, cfg) for i in range(1, n_agents)]
-
-    def run_out(i: int, out: list) -> None:
-        for a in out:
-            if isinstance(a, Transition) and a.uav == 1 and a.event == "handed_over" \
-                    and a.target == current["target"]:
-                marks["ack"] = time.monotonic()
-                done.set()
-            if isinstance(a, InsertWork):      # mission upload not emulated: done at once
-                with locks[i]:
-                    more = fsms[i].handle(WorkInserted(a.req_id, True), time.monotonic())
-                run_out(i, more)
-                continue
-            try:
-                if not addressed or not isinstance(a, (HelpOffer, HelpDecline, HelpAck)):
-                    key = topic(a, MISSION)    # every message is published, transitions included
-                else:                          # addressed to the requester's inbox
-                    key = topic(a, MISSION)
-            except TypeError:
-                continue                       # a local action (RemoveWork): nothing to send
-            buses[i].publish(key, a)
-
-    def on_msg(i: int):
-        def cb(key, msg):
-            now = time.monotonic()
-            if isinstance(msg, HelpAward) and msg.helper == i + 1 and i != 0 and msg.target == current["target"]:
-                marks.setdefault("award", now)
-            with locks[i]:
-                try:
-                    out = fsms[i].handle(msg, now)
-                except Exception:
-                    return
-            run_out(i, out)
-        return cb
-
-    for i, b in enumerate(buses):
-        if addressed:
-            for kx in K.collab_broadcast(MISSION) + (K.collab_inbox(MISSION, i + 1),):
-                b.subscribe(kx, on_msg(i), types=COLLAB_TYPES)
-        else:
-            b.subscribe(K.collab_all(MISSION), on_msg(i), types=COLLAB_TYPES)
-        b.subscribe(K.all_claims(MISSION), on_msg(i), types=COLLAB_TYPES)   # as agents do
-    # barrier: every agent's subscriptions are live at the hub (250 sessions take a while here)
-    ready: set[int] = set()
-    for i, b in enumerate(buses):
-        b.subscribe_raw(f"{K.mission_prefix(MISSION)}/probe", lambda k, p, i=i: ready.add(i))
-    end = time.monotonic() + 60
-    while len(ready) < n_agents and time.monotonic() < end:
-        hub.publish_raw(f"{K.mission_prefix(MISSION)}/probe", b"?")
-        time.sleep(0.05)
-    time.sleep(0.2)
-    stop = threading.Event()
-
-    def poller():
-        while not stop.is_set():
-            now = time.monotonic()
-            with locks[0]:
-                out = fsms[0].poll(now)
-            run_out(0, out)
-            time.sleep(0.0005)
-
-    def claimer():                       # each agent's periodic claims, at its own phase
-        period, j = 0.5, 0
-        t0 = time.monotonic()
-        while not stop.is_set():
-            i = j % n_agents
-            with locks[i]:
-                c = fsms[i].claims(time.monotonic())
-            for key in topics(c, MISSION):
-                buses[i].publish(key, c, droppable=True)
-            j += 1
-            stop.wait(max(0.0, t0 + j * period / n_agents - time.monotonic()))
-
-    ct = threading.Thread(target=claimer, daemon=True)
-    ct.start()
-    time.sleep(1.0)                      # one claims period: the requester knows its live peers
-
-    th = threading.Thread(target=poller, daemon=True)
-    th.start()
+    children = []
+    helpers = list(range(2, n_agents + 1))
+    if procs:
+        for k in range(procs):
+            part = helpers[k::procs]
+            if part:
+                children.append(subprocess.Popen(
+                    [sys.executable, __file__, "--serve", f"{hubcfg.endpoint},{','.join(map(str, part))},"
+                     f"{rounds},{window},{int(addressed)}"], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True))
+    g = Group(hubcfg.endpoint, [1] if procs else [1] + helpers, rounds, window, addressed,
+              on_award=lambda t, now: awards.setdefault(t, now), on_ack=on_ack)
     to_award, to_ack, offers = [], [], []
-    failed = 0
-    started = time.monotonic()
+    failed, t0s = 0, {}
     try:
+        for c in children:
+            assert c.stdout.readline().strip() == "ready"
+        end = time.monotonic() + 60        # barrier: the requester hears every helper's claims
+        while len(g.fsms[1].live_peers(time.monotonic())) < n_agents - 1 and time.monotonic() < end:
+            time.sleep(0.05)
+        time.sleep(0.3)
+        started = time.monotonic()
         for r in range(rounds):
             target = 1000 + r
-            marks.clear()
             done.clear()
-            current["target"] = target
-            t0 = time.monotonic()
-            with locks[0]:
-                out = fsms[0].handle(Forecast(((target, 2e9, 0),)), t0)
-            run_out(0, out)
-            if not done.wait(10.0):
+            t0s[target] = t0 = time.monotonic()
+            with g.locks[1]:
+                out = g.fsms[1].handle(Forecast(((target, 2e9, 0),)), t0)
+            g.run_out(1, out)
+            if not done.wait(10.0) or target not in acks:
                 failed += 1
                 if failed >= 3 or time.monotonic() - started > 90:   # cannot finish rounds: say so
                     break
-                time.sleep(2.0)          # let the failed round's retries die out
+                time.sleep(2.0)            # let the failed round's retries die out
                 continue
-            to_award.append(marks.get("award", marks["ack"]) - t0)
-            to_ack.append(marks["ack"] - t0)
-            offers.append(len(fsms[0]._offers) if fsms[0]._offers else 0)
-            while fsms[0].state.value != "normal" and time.monotonic() - t0 < 10:   # the round's last message
+            offers.append(len(g.fsms[1]._offers))
+            while g.fsms[1].state.value != "normal" and time.monotonic() - t0 < 10:   # the round's last message
                 time.sleep(0.001)
             time.sleep(0.05)
     finally:
-        stop.set()
-        th.join(timeout=2)
-        ct.join(timeout=2)
-        for b in buses:
-            b.close()
+        g.close()
+        for c in children:
+            try:
+                c.stdin.close()
+                awards.update({int(t): v for t, v in json.loads(c.stdout.readline() or "{}").items()})
+                c.wait(timeout=30)
+            except Exception:
+                c.kill()
         hub.close()
-    return {"agents": n_agents, "addressed": addressed, "rounds": len(to_ack), "failed": failed, "offers": statistics.mean(offers or [0]), "award_p50": pct(to_award, 50), "award_p99": pct(to_award, 99),
+    for t, t0 in t0s.items():
+        if t in acks:
+            to_ack.append(acks[t] - t0)
+            to_award.append(awards.get(t, acks[t]) - t0)
+    return {"agents": n_agents, "addressed": addressed, "procs": procs, "rounds": len(to_ack), "failed": failed,
+            "offers": statistics.mean(offers or [0]), "award_p50": pct(to_award, 50), "award_p99": pct(to_award, 99),
             "ack_p50": pct(to_ack, 50), "ack_p99": pct(to_ack, 99), "window": window}
 
 
@@ -252,12 +289,19 @@ def main() -> int:
     ap.add_argument("--agents", default="5,50,250")
     ap.add_argument("--window", type=float, default=1.0,
                     help="the FSM's offer window, an upper bound: rounds end when every live peer answered (s)")
+    ap.add_argument("--procs", default="0,4",
+                    help="helper processes per configuration (0: every agent in this process), comma-separated")
     ap.add_argument("--json", action="store_true")
-    ap.add_argument("--one", help=argparse.SUPPRESS)     # internal: N,addressed,rounds,window -> JSON
+    ap.add_argument("--one", help=argparse.SUPPRESS)     # internal: N,addressed,rounds,window,procs -> JSON
+    ap.add_argument("--serve", help=argparse.SUPPRESS)   # internal: endpoint,ids...,rounds,window,addressed
     a = ap.parse_args()
     if a.one:
-        n, addressed, rounds, window = a.one.split(",")
-        print(json.dumps(bench_rounds(int(n), int(rounds), float(window), addressed == "1")))
+        n, addressed, rounds, window, procs = a.one.split(",")
+        print(json.dumps(bench_rounds(int(n), int(rounds), float(window), addressed == "1", int(procs))))
+        return 0
+    if a.serve:
+        parts = a.serve.split(",")
+        serve(parts[0], [int(x) for x in parts[1:-3]], int(parts[-3]), float(parts[-2]), parts[-1] == "1")
         return 0
     res: dict = {}
     print(f"load average before: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores (shared machine: figures vary)")
@@ -268,33 +312,32 @@ def main() -> int:
         print(f"{name:<32}{n:>10}{sent:>8}{p50:>9.3f}{p99:>9.3f}{mx:>9.3f}")
     res["latency"] = rows
     print()
-    print("Collaboration round (real CollabFSM, all agents in one Python process, upload not emulated)")
-    print(f"{'subscriptions':<15}{'agents':>7}{'window':>7}{'rounds':>7}{'offers':>7}{'req->award p50':>16}{'p99':>8}"
-          f"{'req->ack p50':>14}{'p99':>8}   (ms)")
+    print("Collaboration round (real CollabFSM, helper upload not emulated; procs 0 = all agents in one Python "
+          "process, else agent 1 alone and the helpers in that many processes)")
+    print(f"{'subscriptions':<15}{'agents':>7}{'procs':>6}{'window':>7}{'rounds':>7}{'offers':>7}{'req->award p50':>16}"
+          f"{'p99':>8}{'req->ack p50':>14}{'p99':>8}   (ms)")
     res["rounds"] = []
     sizes = [int(x) for x in a.agents.split(",")]
-    configs = [(True, n, a.window) for n in sizes] + [(False, n, a.window) for n in sizes if n <= 50]
-    for addressed, n, window in configs:
-        if True:
-            rounds = a.rounds if n <= 50 else max(10, a.rounds // 2)
-            # each configuration in a fresh process: a saturated one must not slow the next
-            out = subprocess.run([sys.executable, __file__, "--one", f"{n},{int(addressed)},{rounds},{window}"],
-                                 capture_output=True, text=True, timeout=600)
-            try:
-                r = json.loads(out.stdout.strip().splitlines()[-1])
-            except (ValueError, IndexError):
-                print(f"  {n} agents: the round benchmark failed: {out.stderr[-500:]}", file=sys.stderr)
-                continue
-            res["rounds"].append(r)
-            if r["failed"] and not r["rounds"]:
-                print(f"{'inbox' if addressed else 'collab/**':<15}{n:>7}{1e3 * window:>7.0f}      0   no round completed",
-                      flush=True)
-                continue
-            print(f"{'inbox' if addressed else 'collab/**':<15}{n:>7}{1e3 * window:>7.0f}"
-                  f"{str(r['rounds']) + '/' + str(r['rounds'] + r['failed']):>7}{r['offers']:>7.0f}"
-                  f"{1e3 * r['award_p50']:>16.2f}{1e3 * r['award_p99']:>8.2f}"
-                  f"{1e3 * r['ack_p50']:>14.2f}{1e3 * r['ack_p99']:>8.2f}",
-                  flush=True)
+    procs = [int(x) for x in a.procs.split(",")]
+    configs = [(True, n, p) for n in sizes for p in procs] + [(False, n, 0) for n in sizes if n <= 50]
+    for addressed, n, p in configs:
+        rounds = a.rounds if n <= 50 else max(10, a.rounds // 2)
+        # each configuration in a fresh process: a saturated one must not slow the next
+        out = subprocess.run([sys.executable, __file__, "--one", f"{n},{int(addressed)},{rounds},{a.window},{p}"],
+                             capture_output=True, text=True, timeout=600)
+        try:
+            r = json.loads(out.stdout.strip().splitlines()[-1])
+        except (ValueError, IndexError):
+            print(f"  {n} agents: the round benchmark failed: {out.stderr[-500:]}", file=sys.stderr)
+            continue
+        res["rounds"].append(r)
+        head = f"{'inbox' if addressed else 'collab/**':<15}{n:>7}{p:>6}{1e3 * a.window:>7.0f}"
+        if r["failed"] and not r["rounds"]:
+            print(f"{head}      0   no round completed", flush=True)
+            continue
+        print(f"{head}{str(r['rounds']) + '/' + str(r['rounds'] + r['failed']):>7}{r['offers']:>7.0f}"
+              f"{1e3 * r['award_p50']:>16.2f}{1e3 * r['award_p99']:>8.2f}"
+              f"{1e3 * r['ack_p50']:>14.2f}{1e3 * r['ack_p99']:>8.2f}", flush=True)
     if a.json:
         print(json.dumps(res))
     return 0
