@@ -7,11 +7,13 @@ stop at every path corner, and activity times fixed per UAV type.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
+from functools import lru_cache
 from typing import Sequence
 
 from swarmlink.collab_messages import HelpRequest
-from swarmlink.flightmodel import path_time, shortest_path
+from swarmlink.flightmodel import leg_time, shortest_path
 from swarmlink.slackmeta import ASSESS, DETECT, HANDLE, MissionSchedule, MissionVisit, TargetMeta
 
 Vec3 = tuple[float, float, float]
@@ -58,9 +60,24 @@ class Progress:
 
 
 def flight(p: UavProfile, a: Sequence[float], b: Sequence[float]) -> tuple[float, tuple[Vec3, ...]]:
-    """(time, path ending at b, without a) of the obstacle-avoiding flight a -> b."""
-    pts = shortest_path(tuple(a), tuple(b), p.obstacles)
+    """(time, path ending at b, without a) of the obstacle-avoiding flight a -> b.
+
+    Cached: a quote tries the work at every place of the route, O(n^2) legs, and is asked by every
+    request the agent hears; legs between targets never change, only the first one (from the UAV's
+    position) is new each time."""
+    return _flight(p, tuple(map(float, a)), tuple(map(float, b)))
+
+
+@lru_cache(maxsize=8192)
+def _flight(p: UavProfile, a: Vec3, b: Vec3) -> tuple[float, tuple[Vec3, ...]]:
+    pts = shortest_path(a, b, p.obstacles)
     return path_time(pts, p.cruise_speed, p.max_accel), tuple(tuple(map(float, q)) for q in pts[1:])
+
+
+def path_time(pts: Sequence[Sequence[float]], speed: float, accel: float) -> float:
+    """flightmodel.path_time (a rest-to-rest leg per segment) in plain Python: these polylines have a
+    handful of points, where numpy's per-call overhead is most of the cost."""
+    return sum(leg_time(math.dist(a, b), speed, accel) for a, b in zip(pts, pts[1:]))
 
 
 def coming(s: MissionSchedule, seq: int) -> list[MissionVisit]:
