@@ -17,7 +17,7 @@ Entries travel in `FsmInputs` batches (numbered, so a lost batch shows), flushed
 decision (a Transition) was made, else after `max_age` wall seconds or `max_entries` entries.
 
 Duck-typed on purpose: swarmlink does not import vehicle_agent. What "changed the state" means is
-`_mark` below, which reads the FSM's fields (vehicle_agent.collab_fsm.CollabFSM); if they are
+`_Marker` below, which reads the FSM's fields (vehicle_agent.collab_fsm.CollabFSM); if they are
 not there it records every input (exact, just bigger).
 """
 from __future__ import annotations
@@ -28,6 +28,7 @@ import logging
 import math
 import time
 from dataclasses import field
+from operator import attrgetter
 from typing import Any, Callable
 
 from swarmlink import bus_keys, bus_messages
@@ -84,6 +85,7 @@ class FsmInputs:
 
 
 INPUT_TYPES = (FsmInputs,)
+_UNHEARD = object()    # a peer not heard before
 _BIG = 1e300          # stands for +-inf in a forecast (JSON has no infinity; the order is kept)
 
 
@@ -102,25 +104,53 @@ PEER_STATES = ("requesting",)             # the states whose inputs read when pe
 FORECAST_STATES = ("requesting", "awarding")   # the states that read the forecast (offers, retries)
 
 
-def _mark(fsm: Any) -> Any:
-    """What an input may change in a CollabFSM without an output: every field by value (scalars,
-    frozen records) or size (containers: claims closing targets, an offer or decline collected),
+def _members(fsm: Any, names: tuple[str, ...]) -> frozenset:
+    """The FSM's own state values with these names (an Enum's members hash and compare fast)."""
+    st = getattr(fsm, "state", None)
+    kind = type(st)
+    try:
+        return frozenset(kind(n) for n in names)
+    except (TypeError, ValueError):
+        return frozenset(names)
+
+
+class _Marker:
+    """What an input may change in a CollabFSM without an output: every field (scalars and frozen
+    records by value, containers by size: claims closing targets, an offer or decline collected),
     the watch of handed-over targets with its confirmation times, and the forecast in the states
     that read it. Not here: the config (sent when it changed) and when peers were last heard (sent
-    as a delta with the inputs that read it, see FsmTap._peers_delta)."""
-    try:
-        d = vars(fsm)
-    except TypeError:
-        return object()                  # unknown FSM: every input counts
-    sig = [v if isinstance(v, _SCALARS) else len(v) if isinstance(v, (dict, set, list, tuple, frozenset)) else v
-           for k, v in d.items() if k not in _SKIP and not callable(v)]
-    w = d.get("_watch")
-    if w:
-        sig.append(tuple((t, getattr(x, "helper", None), getattr(x, "confirmed", None)) for t, x in w.items()))
-    st = d.get("state")
-    if getattr(st, "value", st) in FORECAST_STATES:
-        sig.append(d.get("forecast"))
-    return tuple(sig)
+    as a delta with the inputs that read it, see FsmTap._peers_delta). The field lists are taken
+    once, from the FSM as built: a mark is two C-level attrgetter calls (~2 us; every poll and
+    every peer's claims pass through here), and the FSM changes only in handle and poll, so one
+    mark per call is enough (the previous call's is the state before)."""
+
+    def __init__(self, fsm: Any) -> None:
+        try:
+            d = vars(fsm)
+        except TypeError:
+            d = {}
+        names = [k for k, v in d.items() if k not in _SKIP and not callable(v)]
+        boxes = [k for k in names if isinstance(d[k], (dict, set, list, frozenset))]
+        plain = [k for k in names if k not in boxes]
+        self.ok = bool(plain and boxes and "state" in d)
+        if self.ok:
+            self._plain = attrgetter(*plain) if len(plain) > 1 else (lambda f, g=attrgetter(plain[0]): (g(f),))
+            self._boxes = attrgetter(*boxes) if len(boxes) > 1 else (lambda f, g=attrgetter(boxes[0]): (g(f),))
+            self._watch = "_watch" in d
+            self._forecast_states = _members(fsm, FORECAST_STATES)
+
+    def __call__(self, fsm: Any) -> Any:
+        if not self.ok:
+            return object()                  # unknown FSM: every input counts
+        try:
+            m = (self._plain(fsm), tuple(map(len, self._boxes(fsm))))
+            if self._watch and fsm._watch:
+                m += (tuple((t, w.helper, w.confirmed) for t, w in fsm._watch.items()),)
+            if fsm.state in self._forecast_states:
+                m += (fsm.forecast,)
+            return m
+        except (AttributeError, TypeError):
+            return object()
 
 
 def _config(fsm: Any) -> dict:
@@ -152,6 +182,9 @@ class FsmTap:
         self._pending: list[dict] = []
         self._since = 0.0
         self._quotes: list = []
+        self._mark = _Marker(fsm)
+        self._last = self._mark(fsm)          # the FSM changes only in handle/poll: the last mark is "before"
+        self._peer_states = _members(fsm, PEER_STATES)
         self._mirror: dict = dict(self._live_peers())   # peers last heard, as the re-run FSM holds them
         self._cfg = _config(fsm)
         self._handle, self._poll, self._estimator = fsm.handle, fsm.poll, fsm.estimator
@@ -169,18 +202,29 @@ class FsmTap:
         return q
 
     def handle(self, event: Any, now: float) -> list:
-        before, self._quotes = _mark(self.fsm), []
-        sender = getattr(event, "uav", None) if type(event).__name__ == "Claims" else None
-        reads = self._reads_peers()
-        heard = self._live_peers().get(sender) if reads and sender is not None else None
+        fsm = self.fsm
+        self._quotes.clear()
+        reads = fsm.state in self._peer_states
+        heard = None
+        if reads and type(event).__name__ == "Claims":
+            heard = self._live_peers().get(event.uav, _UNHEARD)
         out = self._handle(event, now)        # a refused event raises before any change: not recorded
-        self._note(out, before, lambda: _input(event, now, self._quotes), reads, sender, heard)
+        before, self._last = self._last, self._mark(fsm)
+        if out or self._last != before:
+            self._record(out, lambda: _input(event, now, self._quotes), reads, event, heard)
+        elif self._pending and self.wall() - self._since >= self.max_age:
+            self.flush()
         return out
 
     def poll(self, now: float) -> list:
-        before, reads = _mark(self.fsm), self._reads_peers()
+        fsm = self.fsm
+        reads = fsm.state in self._peer_states
         out = self._poll(now)
-        self._note(out, before, lambda: FsmInput("poll", now), reads, None, None)
+        before, self._last = self._last, self._mark(fsm)
+        if out or self._last != before:
+            self._record(out, lambda: FsmInput("poll", now), reads, None, None)
+        elif self._pending and self.wall() - self._since >= self.max_age:
+            self.flush()
         return out
 
     # -- peers last heard ------------------------------------------------------------------------
@@ -188,48 +232,40 @@ class FsmTap:
         p = getattr(self.fsm, "_peers", None)
         return p if isinstance(p, dict) else {}
 
-    def _reads_peers(self) -> bool:
-        st = getattr(self.fsm, "state", None)
-        return getattr(st, "value", st) in PEER_STATES
-
-    def _peers_delta(self, sender: Any, heard: Any) -> tuple[tuple, tuple]:
+    def _peers_delta(self, event: Any, heard: Any) -> tuple[tuple, tuple]:
         """What the re-run FSM must set in its peers-last-heard before this input so it sees what
         the live one saw: every value that differs from the mirror (what the re-run holds). Claims
         update it on every sample (N^2 traffic), so it is sent only with inputs that read it."""
         live = dict(self._live_peers())
-        if sender is not None:                 # the value before this Claims input
-            if heard is None:
-                live.pop(sender, None)
+        if heard is not None:                  # a Claims input: its sender's value before it
+            if heard is _UNHEARD:
+                live.pop(event.uav, None)
             else:
-                live[sender] = heard
+                live[event.uav] = heard
         delta = tuple(sorted((int(u), float(t)) for u, t in live.items() if self._mirror.get(u) != t))
         gone = tuple(sorted(int(u) for u in self._mirror if u not in live))
         self._mirror = live
         return delta, gone
 
-    # -- recording -------------------------------------------------------------------------------
-    def _note(self, out: list, before: Any, entry: Callable[[], FsmInput], reads: bool, sender: Any,
-              heard: Any) -> None:
+    def _record(self, out: list, entry: Callable[[], FsmInput], reads: bool, event: Any, heard: Any) -> None:
         try:
-            if out or _mark(self.fsm) != before:
-                cfg = _config(self.fsm)
-                if cfg != self._cfg:
-                    changed = {k: v for k, v in cfg.items() if k not in self._cfg or self._cfg[k] != v}
-                    self._cfg = cfg
-                    self._add(FsmConfig(config=changed))
-                e = entry()
-                if reads:
-                    delta, gone = self._peers_delta(sender, heard)
-                    if delta or gone:
-                        e = dataclasses.replace(e, peers=delta, peers_gone=gone)
-                if sender is not None:         # the re-run sets it too, replaying this Claims
-                    p = self._live_peers()
-                    if sender in p:
-                        self._mirror[sender] = p[sender]
-                self._add(e)
+            cfg = _config(self.fsm)
+            if cfg != self._cfg:
+                changed = {k: v for k, v in cfg.items() if k not in self._cfg or self._cfg[k] != v}
+                self._cfg = cfg
+                self._add(FsmConfig(config=changed))
+            e = entry()
+            if reads:
+                delta, gone = self._peers_delta(event, heard)
+                if delta or gone:
+                    e = dataclasses.replace(e, peers=delta, peers_gone=gone)
+            if event is not None and type(event).__name__ == "Claims":   # the re-run sets it too
+                p = self._live_peers()
+                if event.uav in p:
+                    self._mirror[event.uav] = p[event.uav]
+            self._add(e)
             decided = any(type(a).__name__ == "Transition" for a in out)
-            if self._pending and (decided or len(self._pending) >= self.max_entries
-                                  or self.wall() - self._since >= self.max_age):
+            if decided or len(self._pending) >= self.max_entries or self.wall() - self._since >= self.max_age:
                 self.flush()
         except Exception:                       # recording must never break the agent
             self.errors += 1
