@@ -88,7 +88,7 @@ def _bus_samples(path: str) -> tuple[Recording, list[tuple[int, str, Any]]]:
     for ch, m in iter_messages(path, rec):
         t = ch.topic
         if t.startswith("/") or ch.message_encoding != "json" or not (
-                "/collab/" in t or t.endswith("/event") or t.endswith("/fsm")):
+                "/collab/" in t or t.endswith(("/event", "/fsm", "/claims"))):
             continue                              # MAVLink, states, ground station: not FSM inputs
         try:
             out.append((m.log_time, ch.topic, bus_messages.decode(m.data)))
@@ -174,7 +174,18 @@ def _input_runs(u: int, batches: list[Any], res: CheckResult) -> tuple[list[list
     return runs, True
 
 
-def _exact(u: int, batches: list[Any], transitions: list[Any], res: CheckResult) -> None:
+def _claims(ref: Any, claims: dict) -> Any:
+    """The recorded Claims sample an input record points at (sender, time, sizes)."""
+    if ref is None:
+        raise ValueError("a claims input without its reference")
+    c = claims.get((ref[0], ref[1]))
+    if c is None or (len(c.owned), len(c.closed)) != (ref[2], ref[3]):
+        raise ValueError(f"the claims of UAV {ref[0]} at t={ref[1]:.2f}s it points at are "
+                         f"{'not in the recording' if c is None else 'different in the recording'}")
+    return c
+
+
+def _exact(u: int, batches: list[Any], transitions: list[Any], claims: dict, res: CheckResult) -> None:
     """Re-run every FSM the agent built on exactly its recorded inputs; diff all its transitions."""
     from swarmlink.collab_messages import Transition
     from swarmlink.record_fsm import FsmConfig, FsmInput, FsmStart
@@ -218,7 +229,7 @@ def _exact(u: int, batches: list[Any], transitions: list[Any], res: CheckResult)
                     out = fsm.poll(m.now)
                 else:
                     ev = {"forecast": lambda: Forecast(m.ends), "inserted": lambda: WorkInserted(m.req_id, m.ok),
-                          "finished": lambda: WorkFinished(m.target),
+                          "finished": lambda: WorkFinished(m.target), "claims": lambda: _claims(m.ref, claims),
                           "bus": lambda: bus_messages.decode(json.dumps(m.msg))}.get(m.kind)
                     if ev is None:
                         raise ValueError(f"unknown input kind {m.kind!r}")
@@ -253,9 +264,10 @@ def check(path: str) -> CheckResult:
             inputs.setdefault(m.uav, []).append(m)
     uavs = sorted({m.uav for _, _, m in samples if isinstance(m, (Transition, Claims))} | set(inputs))
     old = [u for u in uavs if u not in inputs]
+    claims = {(m.uav, m.time): m for _, _, m in samples if isinstance(m, Claims)}
     for u in uavs:
         if u in inputs:
-            _exact(u, inputs[u], [m for _, _, m in samples if isinstance(m, Transition) and m.uav == u], res)
+            _exact(u, inputs[u], [m for _, _, m in samples if isinstance(m, Transition) and m.uav == u], claims, res)
     if old:
         res.notes.append(f"UAV {', '.join(map(str, old))}: no FSM inputs recorded (a recording from before agents "
                          "recorded them): inputs reconstructed from transitions, decisions compared without times")

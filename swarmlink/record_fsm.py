@@ -60,8 +60,11 @@ class FsmConfig:
 
 @message("fsm_input", 1)
 class FsmInput:
-    """One input. kind: bus (msg = the bus message's wire form) | forecast (ends) | inserted (req_id,
-    ok) | finished (target) | poll. quotes: the estimator's answers while handling it, in call order."""
+    """One input. kind: bus (msg = the bus message's wire form) | claims (ref = the sender's uav, time,
+    number of owned and closed targets of the Claims sample on the bus: every peer sends one twice a
+    second, with every target closed so far, so copying them would cost more than the rest of the
+    record) | forecast (ends) | inserted (req_id, ok) | finished (target) | poll. quotes: the
+    estimator's answers while handling it, in call order."""
     kind: str
     now: float
     msg: dict = field(default_factory=dict)
@@ -72,6 +75,7 @@ class FsmInput:
     req_id: str = ""
     ok: bool = False
     target: int = 0
+    ref: tuple[int, float, int, int] | None = None
 
 
 @message("fsm_inputs", 1)
@@ -167,6 +171,8 @@ def _input(ev: Any, now: float, quotes: list) -> FsmInput:
         return FsmInput("inserted", now, req_id=ev.req_id, ok=bool(ev.ok), quotes=q)
     if name == "WorkFinished":
         return FsmInput("finished", now, target=int(ev.target), quotes=q)
+    if name == "Claims":        # periodic, and big late in a mission: point at the recorded sample
+        return FsmInput("claims", now, ref=(int(ev.uav), float(ev.time), len(ev.owned), len(ev.closed)), quotes=q)
     return FsmInput("bus", now, msg=wire(ev), quotes=q)
 
 

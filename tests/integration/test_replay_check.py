@@ -213,3 +213,18 @@ def test_a_lost_input_batch_is_reported_and_checked_up_to_it(tmp_path):
     copy_altered(path, bad, drop_second_batch)
     r = check(bad)
     assert any("UAV 1: FSM inputs" in n and "missing" in n for n in r.notes), r.report()
+
+
+def test_claims_inputs_point_at_the_recorded_samples(tmp_path):
+    path, bad = str(tmp_path / "ok.mcap"), str(tmp_path / "moved.mcap")
+    record_round(path, tapped=True)
+
+    def move_claims(topic: str, data: bytes) -> bytes:
+        d = json.loads(data)
+        if d.get("type") == "claims" and d["uav"] == 2:
+            d["time"] += 0.5                          # no longer the sample UAV 1's inputs point at
+            return json.dumps(d).encode()
+        return data
+    assert copy_altered(path, bad, move_claims) >= 1
+    r = check(bad)
+    assert any("claims of UAV 2" in n and "not in the recording" in n for n in r.notes), r.report()
