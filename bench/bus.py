@@ -107,11 +107,47 @@ def bench_latency(agents: int, hz: float, seconds: float) -> list[tuple[str, int
 # ------------------------------------------------------------------------------------------------
 # 2. collaboration round with the real FSM
 
+def _estimator(uav: int):
+    """What a helper's agent does for a quote: predict.quote on its mission and progress (legs cached)."""
+    import random
+
+    from swarmlink.slackmeta import MissionSchedule, MissionVisit, TargetMeta, decode, encode
+    from vehicle_agent.collab_fsm import Quote
+    from vehicle_agent.predict import Progress, UavProfile, quote
+
+    origin = (47.397742, 8.545594, 488.0)
+    rng = random.Random(uav)
+    boxes = tuple(((x, y, 0.0), (x + 20.0, y + 20.0, 80.0)) for x, y in ((60, 60), (300, 50), (200, 300), (400, 400), (50, 250)))
+    prof = UavProfile(uav=uav, cruise_speed=12.0, max_accel=3.0, detect=5.0, handle=10.0, assess=8.0, origin=origin,
+                      obstacles=boxes)
+    visits = []
+    for k in range(6):
+        pos = (rng.uniform(120, 480), rng.uniform(120, 480), 30.0)
+        while any(lo[0] - 8 < pos[0] < hi[0] + 8 and lo[1] - 8 < pos[1] < hi[1] + 8 for lo, hi in boxes):
+            pos = (rng.uniform(120, 480), rng.uniform(120, 480), 30.0)
+        meta = TargetMeta(target=uav * 100 + k, deadline=1e6, slack=0, latest_start=0, start=0, arrival=0)
+        visits.append(MissionVisit(meta=meta, position=pos, hold=23.0, path=(pos,)))
+    sched = decode(encode(MissionSchedule(start=(0.0, 0.0, 30.0), visits=tuple(visits)), origin), origin)
+    here = (rng.uniform(0, 50), rng.uniform(0, 50), 30.0)          # clear of the boxes
+
+    def estimator(req, now):
+        q = quote(prof, sched, Progress(now=0.0, position=here, seq=2), replace_time(req), -5.0)
+        return None if q is None else Quote(finish=now + q[0], detour=q[1])
+    return estimator
+
+
+def replace_time(req):
+    """The request on the helper's mission clock (the bench's rounds run on the monotonic clock)."""
+    from dataclasses import replace
+    return replace(req, deadline=1e6)
+
+
 class Group:
     """The agents `ids` hosted by this process: each its own Zenoh client session and real CollabFSM,
     driven by bus callbacks (as vehicle_agent.agent does), claims every 0.5 s at its own phase.
-    Agent 1 is the requester (owns one target per round); every other agent's estimator says the
-    work fits; the helper's mission upload is not emulated (WorkInserted at once)."""
+    Agent 1 is the requester (owns one target per round); every other agent's estimator is the
+    agent's own (vehicle_agent.predict.quote on a 6-target mission among 5 obstacles, generous
+    deadlines, so the work fits); the helper's mission upload is not emulated (WorkInserted at once)."""
 
     def __init__(self, endpoint: str, ids: list[int], rounds: int, window: float, addressed: bool,
                  on_award=None, on_ack=None):
@@ -123,11 +159,8 @@ class Group:
         self.buses = {u: Bus.open(BusConfig.client(endpoint), name=f"a{u}") for u in ids}
         self.locks = {u: threading.Lock() for u in ids}
 
-        def estimator(req, now):
-            return Quote(finish=now + 5.0, detour=1.0)
-
         targets = [Owned(1000 + r, 1, (100.0, 100.0, 30.0), deadline=1e9) for r in range(rounds)]
-        self.fsms = {u: CollabFSM(u, targets if u == 1 else [], estimator, cfg, boot="b") for u in ids}
+        self.fsms = {u: CollabFSM(u, targets if u == 1 else [], _estimator(u), cfg, boot="b") for u in ids}
 
         def run_out(u: int, out: list) -> None:
             for a in sorted(out, key=lambda m: isinstance(m, Transition)):   # as the agent: peers' first
@@ -142,7 +175,7 @@ class Group:
                     key = topic(a, MISSION)        # every message is published, transitions included
                 except TypeError:
                     continue                       # a local action (RemoveWork): nothing to send
-                self.buses[u].publish(key, a)
+                self.buses[u].publish(key, a, express=not isinstance(a, Transition))   # as the agent
         self.run_out = run_out
 
         def on_msg(u: int):

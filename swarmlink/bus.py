@@ -113,19 +113,21 @@ class Bus:
             self._loss, self._rng = loss, random.Random(loss.seed)
 
     # -- publishing ----------------------------------------------------------------------------
-    def publish(self, key: str, msg: Any, *, droppable: bool = False) -> bool:
+    def publish(self, key: str, msg: Any, *, droppable: bool = False, express: bool = True) -> bool:
         """Encode and put a registered message; False if loss injection dropped it.
 
         droppable=True lets Zenoh drop the sample under congestion instead of blocking the caller
         (right for periodic state, where the next sample supersedes it); the default blocks, so a
-        collaboration message is never lost to a full queue."""
-        return self.publish_raw(key, bus_messages.encode(msg), droppable=droppable)
+        collaboration message is never lost to a full queue. express=False lets Zenoh batch the
+        sample (a put then costs ~2 us instead of ~15 us here): for what nobody waits on."""
+        return self.publish_raw(key, bus_messages.encode(msg), droppable=droppable, express=express)
 
-    def publish_raw(self, key: str, payload: bytes, *, lossy: bool = True, droppable: bool = False) -> bool:
+    def publish_raw(self, key: str, payload: bytes, *, lossy: bool = True, droppable: bool = False,
+                    express: bool = True) -> bool:
         if lossy and self._drop(self._loss.outgoing):
             self._count("dropped_out")
             return False
-        self.session.put(key, payload, express=True,
+        self.session.put(key, payload, express=express,
                          congestion_control=_DROP if droppable else _BLOCK)
         self._count("published")
         return True

@@ -405,7 +405,11 @@ class VehicleAgent:
     def _estimate(self, req, now: float):
         if self.schedule is None or self.position is None or not self.link_ok:
             return None
-        q = predict.quote(self.p, self.schedule, self._progress(now), req, min(0.0, self.cfg.risk_margin))
+        try:
+            q = predict.quote(self.p, self.schedule, self._progress(now), req, min(0.0, self.cfg.risk_margin))
+        except ValueError as e:          # e.g. no obstacle-free path from where it is: it cannot help (declines)
+            log.warning("agent %s: no quote for %s: %s", self.uav, req.req_id, e)
+            return None
         return None if q is None else Quote(finish=q[0], detour=q[1])
 
     def _track(self, now: float) -> None:
@@ -462,7 +466,7 @@ class VehicleAgent:
                 self.transitions.append(m)
                 log.info("agent %s: %s -> %s (%s) target %s %s", self.uav, m.source, m.dest, m.event, m.target, m.note)
             try:
-                self.bus.publish(topic(m, self.mission), m)
+                self.bus.publish(topic(m, self.mission), m, express=not isinstance(m, Transition))
             except Exception as e:                              # a closed bus at shutdown
                 log.debug("agent %s: publish failed: %s", self.uav, e)
 
