@@ -7,18 +7,21 @@
    send time, both CLOCK_MONOTONIC (system-wide on Linux, so comparable across processes), seen by
    the ground station (subscriber on the hub session itself) and by a peer agent (another client).
 2. Collaboration round: N agents, each its own Zenoh client session and the real collaboration FSM
-   (vehicle_agent.collab_fsm) driven by bus callbacks; agent 1 is at risk, every other agent's
-   estimator says the work fits. As real agents do, every agent publishes its Claims every 0.5 s
-   (on uav/<id>/claims and uav/<id>/event) and hears every peer's claims, so the requester knows who is
-   live and awards as soon as every live peer has answered (offer or decline); the offer window
-   (--window) is only the upper bound. The mission upload a helper does before acknowledging is
-   not emulated here (WorkInserted is fed at once). Times: request -> award received by the chosen
-   helper, and request -> acknowledgement received by the requester.
-   Subscriptions: "inbox" = what the agents do (broadcast requests/awards/done + their own inbox
-   for offers, declines and acks), "collab/**" = every agent hears every offer (N^2 decodes per
-   round). All N agents share one Python process (one GIL) and 2 cores here.
+   (vehicle_agent.collab_fsm) driven by bus callbacks (as vehicle_agent.agent is); agent 1 is at
+   risk, every other agent quotes the work with the agent's own estimator (predict.quote on a
+   6-target mission among obstacles; --quote fixed: a constant answer) and offers. As real agents
+   do, every agent publishes its Claims every 0.5 s (on uav/<id>/claims and uav/<id>/event) and
+   hears every peer's claims, so the requester knows who is live and awards as soon as every live
+   peer has answered (offer or decline); the offer window (--window) is only the upper bound. The
+   mission upload a helper does before acknowledging is not emulated here (WorkInserted is fed at
+   once). Times: request -> award received by the chosen helper, and request -> acknowledgement
+   received by the requester. Subscriptions: "inbox" = what the agents do (broadcast
+   requests/awards/done + their own inbox for offers, declines and acks), "collab/**" = every agent
+   hears every offer (N^2 decodes per round). procs 0: all N agents in one Python process (one
+   GIL); procs P: agent 1 here, the helpers spread over P child processes. 2 cores here, shared.
 
 Usage: .venv/bin/python bench/bus.py [--seconds 5] [--rounds 30] [--agents 5,50,250] [--window 1.0]
+                                     [--procs 0,4] [--quote agent|fixed]
 """
 from __future__ import annotations
 
@@ -115,6 +118,8 @@ def _estimator(uav: int):
     from vehicle_agent.collab_fsm import Quote
     from vehicle_agent.predict import Progress, UavProfile, quote
 
+    if os.environ.get("BUS_BENCH_QUOTE") == "fixed":      # --quote fixed: no flight model (earlier sessions' bench)
+        return lambda req, now: Quote(finish=now + 5.0, detour=1.0)
     origin = (47.397742, 8.545594, 488.0)
     rng = random.Random(uav)
     boxes = tuple(((x, y, 0.0), (x + 20.0, y + 20.0, 80.0)) for x, y in ((60, 60), (300, 50), (200, 300), (400, 400), (50, 250)))
@@ -324,10 +329,13 @@ def main() -> int:
                     help="the FSM's offer window, an upper bound: rounds end when every live peer answered (s)")
     ap.add_argument("--procs", default="0,4",
                     help="helper processes per configuration (0: every agent in this process), comma-separated")
+    ap.add_argument("--quote", choices=("agent", "fixed"), default="agent",
+                    help="helpers' estimator: the agent's predict.quote, or a fixed answer (no flight model)")
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--one", help=argparse.SUPPRESS)     # internal: N,addressed,rounds,window,procs -> JSON
     ap.add_argument("--serve", help=argparse.SUPPRESS)   # internal: endpoint,ids...,rounds,window,addressed
     a = ap.parse_args()
+    os.environ.setdefault("BUS_BENCH_QUOTE", a.quote)     # children inherit it
     if a.one:
         n, addressed, rounds, window, procs = a.one.split(",")
         print(json.dumps(bench_rounds(int(n), int(rounds), float(window), addressed == "1", int(procs))))
@@ -345,8 +353,8 @@ def main() -> int:
         print(f"{name:<32}{n:>10}{sent:>8}{p50:>9.3f}{p99:>9.3f}{mx:>9.3f}")
     res["latency"] = rows
     print()
-    print("Collaboration round (real CollabFSM, helper upload not emulated; procs 0 = all agents in one Python "
-          "process, else agent 1 alone and the helpers in that many processes)")
+    print(f"Collaboration round (real CollabFSM, helper upload not emulated, quote {a.quote}; procs 0 = all agents "
+          "in one Python process, else agent 1 alone and the helpers in that many processes)")
     print(f"{'subscriptions':<15}{'agents':>7}{'procs':>6}{'window':>7}{'rounds':>7}{'offers':>7}{'req->award p50':>16}"
           f"{'p99':>8}{'req->ack p50':>14}{'p99':>8}   (ms)")
     res["rounds"] = []
