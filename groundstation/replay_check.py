@@ -174,18 +174,21 @@ def _input_runs(u: int, batches: list[Any], res: CheckResult) -> tuple[list[list
     return runs, True
 
 
-def _claims(ref: Any, claims: dict) -> Any:
-    """The recorded Claims sample an input record points at (sender, time, sizes)."""
-    if ref is None:
-        raise ValueError("a claims input without its reference")
-    c = claims.get((ref[0], ref[1]))
-    if c is None or (len(c.owned), len(c.closed)) != (ref[2], ref[3]):
-        raise ValueError(f"the claims of UAV {ref[0]} at t={ref[1]:.2f}s it points at are "
-                         f"{'not in the recording' if c is None else 'different in the recording'}")
-    return c
+def _referenced(msg: dict, index: dict) -> Any:
+    """The recorded bus message an input record points at (its type and identifying fields)."""
+    from swarmlink.record_fsm import IDENTITY
+
+    name = msg.get("type")
+    fs = IDENTITY.get(name)
+    if fs is None or any(f not in msg for f in fs):
+        raise ValueError(f"a reference to an unknown kind of message: {msg}")
+    m = index.get((name, *(msg[f] for f in fs)))
+    if m is None:
+        raise ValueError(f"the {name} it points at ({', '.join(f'{f} {msg[f]}' for f in fs)}) is not in the recording")
+    return m
 
 
-def _exact(u: int, batches: list[Any], transitions: list[Any], claims: dict, res: CheckResult) -> None:
+def _exact(u: int, batches: list[Any], transitions: list[Any], index: dict, res: CheckResult) -> None:
     """Re-run every FSM the agent built on exactly its recorded inputs; diff all its transitions."""
     from swarmlink.collab_messages import Transition
     from swarmlink.record_fsm import FsmConfig, FsmInput, FsmStart
@@ -229,7 +232,7 @@ def _exact(u: int, batches: list[Any], transitions: list[Any], claims: dict, res
                     out = fsm.poll(m.now)
                 else:
                     ev = {"forecast": lambda: Forecast(m.ends), "inserted": lambda: WorkInserted(m.req_id, m.ok),
-                          "finished": lambda: WorkFinished(m.target), "claims": lambda: _claims(m.ref, claims),
+                          "finished": lambda: WorkFinished(m.target), "ref": lambda: _referenced(m.msg, index),
                           "bus": lambda: bus_messages.decode(json.dumps(m.msg))}.get(m.kind)
                     if ev is None:
                         raise ValueError(f"unknown input kind {m.kind!r}")
@@ -254,7 +257,7 @@ def _exact(u: int, batches: list[Any], transitions: list[Any], claims: dict, res
 
 def check(path: str) -> CheckResult:
     from swarmlink.collab_messages import Claims, Transition
-    from swarmlink.record_fsm import FsmInputs
+    from swarmlink.record_fsm import FsmInputs, identity
 
     rec, samples = _bus_samples(path)
     res = CheckResult(recording=rec)
@@ -264,10 +267,14 @@ def check(path: str) -> CheckResult:
             inputs.setdefault(m.uav, []).append(m)
     uavs = sorted({m.uav for _, _, m in samples if isinstance(m, (Transition, Claims))} | set(inputs))
     old = [u for u in uavs if u not in inputs]
-    claims = {(m.uav, m.time): m for _, _, m in samples if isinstance(m, Claims)}
+    index = {}                                  # what input records point at
+    for _, _, m in samples:
+        ident = identity(m)
+        if ident is not None:
+            index.setdefault(ident, m)
     for u in uavs:
         if u in inputs:
-            _exact(u, inputs[u], [m for _, _, m in samples if isinstance(m, Transition) and m.uav == u], claims, res)
+            _exact(u, inputs[u], [m for _, _, m in samples if isinstance(m, Transition) and m.uav == u], index, res)
     if old:
         res.notes.append(f"UAV {', '.join(map(str, old))}: no FSM inputs recorded (a recording from before agents "
                          "recorded them): inputs reconstructed from transitions, decisions compared without times")

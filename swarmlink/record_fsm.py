@@ -11,7 +11,8 @@ there; the recorder taps the whole mission):
     lazily, before the next recorded input: only inputs read it; the floors that follow the
     measured sim rate change often);
   - `FsmInput` for each input that produced an output or changed the FSM's state (the event as its
-    wire form, `now`, the estimator's quotes); idle polls and no-op messages (own claims echoed
+    wire form, or a reference to the recorded sample for the requests, declines and claims every
+    peer hears; `now`; the estimator's quotes); idle polls and no-op messages (own claims echoed
     back, requests it does not answer) are not sent, so the cost follows decisions, not traffic.
 Entries travel in `FsmInputs` batches (numbered, so a lost batch shows), flushed at once when a
 decision (a Transition) was made, else after `max_age` wall seconds or `max_entries` entries.
@@ -60,11 +61,11 @@ class FsmConfig:
 
 @message("fsm_input", 1)
 class FsmInput:
-    """One input. kind: bus (msg = the bus message's wire form) | claims (ref = the sender's uav, time,
-    number of owned and closed targets of the Claims sample on the bus: every peer sends one twice a
-    second, with every target closed so far, so copying them would cost more than the rest of the
-    record) | forecast (ends) | inserted (req_id, ok) | finished (target) | poll. quotes: the
-    estimator's answers while handling it, in call order."""
+    """One input. kind: bus (msg = the bus message's wire form) | ref (msg = the type and IDENTITY
+    fields of a bus message the recording holds: the requests, declines and claims every peer
+    hears, which copied would make these records the biggest on the bus) | forecast (ends) |
+    inserted (req_id, ok) | finished (target) | poll. quotes: the estimator's answers while
+    handling it, in call order. Entries are written without the fields at their defaults."""
     kind: str
     now: float
     msg: dict = field(default_factory=dict)
@@ -75,7 +76,19 @@ class FsmInput:
     req_id: str = ""
     ok: bool = False
     target: int = 0
-    ref: tuple[int, float, int, int] | None = None
+
+
+# Bus messages referenced rather than copied, by the fields that identify one sample (a resent
+# message carries a new time). Offers, awards and acks - few, and what decides - are copied.
+IDENTITY = {"help_request": ("req_id", "time"), "help_decline": ("req_id", "helper", "time"),
+            "claims": ("uav", "time")}
+
+
+def identity(msg: Any) -> tuple | None:
+    """(type name, identifying values) of a referenced bus message, else None."""
+    name = getattr(type(msg), "TYPE", None)
+    fs = IDENTITY.get(name)
+    return None if fs is None else (name, *(getattr(msg, f) for f in fs))
 
 
 @message("fsm_inputs", 1)
@@ -96,6 +109,25 @@ _BIG = 1e300          # stands for +-inf in a forecast (JSON has no infinity; th
 def wire(msg: Any) -> dict:
     """A registered message as its JSON object (what bus_messages.decode reads back)."""
     return json.loads(bus_messages.encode(msg))
+
+
+_DEFAULTS: dict[type, dict[str, Any]] = {}
+
+
+def compact(msg: Any) -> dict:
+    """The wire form without the fields at their defaults (decode fills them in again)."""
+    cls = type(msg)
+    dflt = _DEFAULTS.get(cls)
+    if dflt is None:
+        dflt = _DEFAULTS[cls] = {f.name: json.loads(json.dumps(f.default_factory() if f.default_factory is not
+                                                               dataclasses.MISSING else f.default))
+                                 for f in dataclasses.fields(cls)
+                                 if f.default is not dataclasses.MISSING or f.default_factory is not dataclasses.MISSING}
+    d = wire(msg)
+    for k, v in dflt.items():
+        if k in d and d[k] == v and type(d[k]) is type(v):
+            del d[k]
+    return d
 
 
 def _finite(x: float) -> float:
@@ -171,8 +203,9 @@ def _input(ev: Any, now: float, quotes: list) -> FsmInput:
         return FsmInput("inserted", now, req_id=ev.req_id, ok=bool(ev.ok), quotes=q)
     if name == "WorkFinished":
         return FsmInput("finished", now, target=int(ev.target), quotes=q)
-    if name == "Claims":        # periodic, and big late in a mission: point at the recorded sample
-        return FsmInput("claims", now, ref=(int(ev.uav), float(ev.time), len(ev.owned), len(ev.closed)), quotes=q)
+    ident = identity(ev)
+    if ident is not None:
+        return FsmInput("ref", now, msg={"type": ident[0], **dict(zip(IDENTITY[ident[0]], ident[1:]))}, quotes=q)
     return FsmInput("bus", now, msg=wire(ev), quotes=q)
 
 
@@ -280,7 +313,7 @@ class FsmTap:
     def _add(self, m: Any) -> None:
         if not self._pending:
             self._since = self.wall()
-        self._pending.append(wire(m))
+        self._pending.append(compact(m))
 
     def flush(self) -> None:
         """Publish what is pending (one FsmInputs sample)."""

@@ -227,4 +227,4 @@ def test_claims_inputs_point_at_the_recorded_samples(tmp_path):
         return data
     assert copy_altered(path, bad, move_claims) >= 1
     r = check(bad)
-    assert any("claims of UAV 2" in n and "not in the recording" in n for n in r.notes), r.report()
+    assert any("the claims it points at (uav 2" in n and "not in the recording" in n for n in r.notes), r.report()

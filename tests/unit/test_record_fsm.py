@@ -68,7 +68,8 @@ def test_the_estimators_quote_is_recorded_with_the_request_it_answered():
     FsmTap(fsm, lambda k, m: sent.append((k, m)), fsm_key("m", 2), wall=Clock())
     fsm.handle(HelpRequest("1.b.1", 1, 5, 7, (10.0, 0.0, 30.0), 50.0, 1, time=3.0), 3.0)
     last = entries(sent)[-1]
-    assert last.kind == "bus" and last.quotes == ((40.0, 7.5),)
+    assert last.kind == "ref" and last.msg == {"type": "help_request", "req_id": "1.b.1", "time": 3.0}
+    assert last.quotes == ((40.0, 7.5),)
 
 
 def test_a_failing_bus_never_breaks_the_fsm():
@@ -78,3 +79,10 @@ def test_a_failing_bus_never_breaks_the_fsm():
     fsm = CollabFSM(1, [Owned(5, 1, (10.0, 0.0, 30.0), 50.0)], lambda r, now: None, Config(), boot="b")
     tp = tap(fsm, Closed(), "m")
     assert fsm.handle(Forecast(((5, 80.0, 0),)), 3.0) and tp.errors >= 1
+
+
+def test_entries_leave_out_fields_at_their_defaults():
+    fsm, t, sent, clock = tapped()
+    fsm.handle(Forecast(((5, 80.0, 0),)), 3.0)
+    raw = sent[-1][1].entries[-1]
+    assert set(raw) == {"type", "v", "kind", "now", "ends"}
