@@ -104,3 +104,23 @@ def test_key_space():
     assert bus_keys.mission_all("demo") == "swarm/demo/**"
     with pytest.raises(ValueError):
         bus_keys.collab("demo", "bogus")
+
+
+def test_collab_keys_name_their_publisher():
+    from swarmlink.collab_messages import Claims, HelpDecline, TargetDone, TargetSkipped, topic, topics
+    assert topic(TargetDone(uav=3, target=12, epoch=1, late=False), "demo") == "swarm/demo/collab/done/3.t12"
+    assert topic(TargetSkipped(uav=3, target=12, epoch=1, reason="x"), "demo") == "swarm/demo/collab/done/3.t12"
+    assert topic(HelpDecline("1.b.1", 4, 1, 12, "busy"), "demo") == "swarm/demo/collab/to/1/decline/1.b.1/4"
+    assert topics(Claims(uav=3, owned=()), "demo") == ("swarm/demo/uav/3/claims", "swarm/demo/uav/3/event")
+    assert all(k.startswith(p[:-1]) for k, p in (("swarm/demo/collab/done/3.t12", "swarm/demo/collab/done/*"),))
+    assert "swarm/demo/collab/done/*" in bus_keys.collab_broadcast("demo")
+
+
+def test_compiled_validators_keep_the_strict_rules():
+    from swarmlink.collab_messages import Claims
+    ok = encode(Claims(uav=1, owned=((3, 0),), closed=(4,), time=2.0, given=((5, 1, 2, 7, 1.0, 2.0, 3.0, 9.0),)))
+    assert decode(ok).given == ((5, 1, 2, 7, 1.0, 2.0, 3.0, 9.0),)
+    for bad, why in ((b'"owned":[[3,true]]', "integer"), (b'"owned":[[3]]', "2 items"), (b'"owned":[],"closed":[4.5]', "integer"),
+                     (b'"owned":[],"time":"x"', "finite number"), (b'"owned":{}', "list")):
+        with pytest.raises(DecodeError, match=why):
+            decode(b'{"type":"claims","v":1,"uav":1,' + bad + b'}')
