@@ -192,6 +192,7 @@ class CollabFSM:
         self._req: HelpRequest | None = None
         self._offers: dict[int, HelpOffer] = {}
         self._answered: set[int] = set()     # peers that offered or declined in this round
+        self._busy: set[int] = set()         # ... of which declined only for being busy elsewhere
         self._award: HelpAward | None = None
         self._offer: HelpOffer | None = None
         self._timer = 0.0        # when the state's timer fires
@@ -357,7 +358,7 @@ class CollabFSM:
         self._req = HelpRequest(req_id=f"{self.uav}.{self.boot}.{self._n}", requester=self.uav, target=o.target,
                                 activities=activities, position=o.position, deadline=o.deadline, epoch=o.epoch,
                                 round=rnd, time=now)
-        self._offers, self._answered = {}, set()
+        self._offers, self._answered, self._busy = {}, set(), set()
         self._timer = now + self.cfg.offer_window
         self._goto(RQ, "at_risk" if rnd == 1 else "retry", now, o.target, self._req.req_id,
                    f"predicted end {self.forecast.get(o.target, (0,))[0]:.1f}, deadline {o.deadline:.1f}"
@@ -374,13 +375,17 @@ class CollabFSM:
 
     def _collect_decline(self, m: HelpDecline, now: float) -> None:
         if m.req_id == self._req.req_id and m.requester == self.uav:
+            if m.reason == "busy":
+                self._busy.add(m.helper)
             self._heard_answer(m.helper, now)
 
     def _heard_answer(self, peer: int, now: float) -> None:
-        """Close the offer window early once every live peer has answered: nothing more can come."""
+        """Close the offer window early once every live peer has answered: nothing more can come. But
+        with no offer and a peer busy in another conversation the window runs out first, so the next
+        round comes when that peer may be free again (not a burst of rounds it must decline too)."""
         self._answered.add(peer)
         live = self.live_peers(now)
-        if live and live <= self._answered:
+        if live and live <= self._answered and (self._offers or not self._busy & live):
             self._offers_closed(now)
 
     def live_peers(self, now: float) -> set[int]:

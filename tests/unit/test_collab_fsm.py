@@ -401,7 +401,7 @@ def test_every_live_peer_declining_starts_the_next_round_at_once():
     claims_from(fsm, 2, 3, now=9.0)
     req = one(at_risk(fsm), HelpRequest)
     fsm.handle(HelpDecline(req.req_id, 2, 1, 7, "no_slack"), 10.01)
-    out = fsm.handle(HelpDecline(req.req_id, 3, 1, 7, "busy"), 10.02)
+    out = fsm.handle(HelpDecline(req.req_id, 3, 1, 7, "owned"), 10.02)
     assert one(out, HelpRequest).round == 2 and one(out, Transition).event == "retry"
 
 
@@ -441,3 +441,16 @@ def test_a_relay_is_ignored_while_the_helper_itself_confirms():
     assert fresh.poll(8.0) == []
     fresh.handle(Claims(2, (), closed=(7,), time=8.5), 8.5)       # and finished it
     assert fresh.poll(100.0) == [] and 7 in fresh.closed
+
+
+def test_with_no_offer_a_busy_peer_makes_the_round_wait_out_its_window():
+    fsm = requester(max_rounds=2)
+    claims_from(fsm, 2, 3, now=9.0)
+    req = one(at_risk(fsm), HelpRequest)
+    fsm.handle(HelpDecline(req.req_id, 2, 1, 7, "no_slack"), 10.01)
+    assert fsm.handle(HelpDecline(req.req_id, 3, 1, 7, "busy"), 10.02) == []   # 3 may be free in a moment
+    assert fsm.poll(10.99) == []
+    assert one(fsm.poll(11.0), HelpRequest).round == 2
+    req2 = fsm._req
+    fsm.handle(HelpDecline(req2.req_id, 3, 1, 7, "busy"), 11.01)
+    assert one(fsm.handle(offer(req2, 2), 11.02), HelpAward).helper == 2         # an offer: award at once
