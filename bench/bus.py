@@ -19,6 +19,7 @@
    requests/awards/done + their own inbox for offers, declines and acks), "collab/**" = every agent
    hears every offer (N^2 decodes per round). procs 0: all N agents in one Python process (one
    GIL); procs P: agent 1 here, the helpers spread over P child processes. 2 cores here, shared.
+   Above 50 agents only the requester subscribes to peers' claims (see bench_rounds).
 
 Usage: .venv/bin/python bench/bus.py [--seconds 5] [--rounds 30] [--agents 5,50,250] [--window 1.0]
                                      [--procs 0,4] [--quote agent|fixed]
@@ -155,7 +156,7 @@ class Group:
     deadlines, so the work fits); the helper's mission upload is not emulated (WorkInserted at once)."""
 
     def __init__(self, endpoint: str, ids: list[int], rounds: int, window: float, addressed: bool,
-                 on_award=None, on_ack=None):
+                 on_award=None, on_ack=None, helper_claims: bool = True):
         from swarmlink.collab_messages import COLLAB_TYPES, HelpAward, topic, topics
         from vehicle_agent.collab_fsm import CollabFSM, Config, InsertWork, Owned, Quote, Transition, WorkInserted
 
@@ -172,9 +173,10 @@ class Group:
                 if isinstance(a, Transition) and a.uav == 1 and a.event == "handed_over" and on_ack:
                     on_ack(a.target, time.monotonic())
                 if isinstance(a, InsertWork):      # mission upload not emulated: done at once
-                    with self.locks[u]:
-                        more = self.fsms[u].handle(WorkInserted(a.req_id, True), time.monotonic())
-                    run_out(u, more)
+                    if a.reason == "award":        # (a reclaim's upload answers nobody)
+                        with self.locks[u]:
+                            more = self.fsms[u].handle(WorkInserted(a.req_id, True), time.monotonic())
+                        run_out(u, more)
                     continue
                 try:
                     key = topic(a, MISSION)        # every message is published, transitions included
@@ -198,7 +200,9 @@ class Group:
 
         for u, b in self.buses.items():
             keys = K.collab_broadcast(MISSION) + (K.collab_inbox(MISSION, u),) if addressed else (K.collab_all(MISSION),)
-            for kx in keys + (K.all_claims(MISSION),):                         # claims: as agents do
+            if u == 1 or helper_claims:                                     # claims: as agents do
+                keys += (K.all_claims(MISSION),)
+            for kx in keys:
                 b.subscribe(kx, on_msg(u), types=COLLAB_TYPES)
 
         def claimer():
@@ -233,11 +237,11 @@ class Group:
             b.close()
 
 
-def serve(endpoint: str, ids: list[int], rounds: int, window: float, addressed: bool) -> None:
+def serve(endpoint: str, ids: list[int], rounds: int, window: float, addressed: bool, helper_claims: bool) -> None:
     """A child process hosting helpers `ids` until stdin closes; prints their award times (CLOCK_MONOTONIC
     is system-wide on Linux, so the parent can compare them with its own)."""
     awards: dict[int, float] = {}
-    g = Group(endpoint, ids, rounds, window, addressed,
+    g = Group(endpoint, ids, rounds, window, addressed, helper_claims=helper_claims,
               on_award=lambda t, now: awards.setdefault(t, now))
     print("ready", flush=True)
     sys.stdin.read()
@@ -263,15 +267,19 @@ def bench_rounds(n_agents: int, rounds: int, window: float, addressed: bool, pro
 
     children = []
     helpers = list(range(2, n_agents + 1))
+    # Above 50 agents only the requester hears every peer's claims: N agents x 2 Hz to N sessions is
+    # N^2 x 2 decodes per second (125 000/s at 250), more than this 2-core box has for the whole
+    # swarm; on separate vehicles each agent decodes its 2N/s (500/s at 250) on its own CPU.
+    helper_claims = n_agents <= 50
     if procs:
         for k in range(procs):
             part = helpers[k::procs]
             if part:
                 children.append(subprocess.Popen(
                     [sys.executable, __file__, "--serve", f"{hubcfg.endpoint},{','.join(map(str, part))},"
-                     f"{rounds},{window},{int(addressed)}"], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True))
+                     f"{rounds},{window},{int(addressed)},{int(helper_claims)}"], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True))
     g = Group(hubcfg.endpoint, [1] if procs else [1] + helpers, rounds, window, addressed,
-              on_award=lambda t, now: awards.setdefault(t, now), on_ack=on_ack)
+              on_award=lambda t, now: awards.setdefault(t, now), on_ack=on_ack, helper_claims=helper_claims)
     to_award, to_ack, offers = [], [], []
     failed, t0s = 0, {}
     try:
@@ -333,7 +341,7 @@ def main() -> int:
                     help="helpers' estimator: the agent's predict.quote, or a fixed answer (no flight model)")
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--one", help=argparse.SUPPRESS)     # internal: N,addressed,rounds,window,procs -> JSON
-    ap.add_argument("--serve", help=argparse.SUPPRESS)   # internal: endpoint,ids...,rounds,window,addressed
+    ap.add_argument("--serve", help=argparse.SUPPRESS)   # internal: endpoint,ids...,rounds,window,addressed,claims
     a = ap.parse_args()
     os.environ.setdefault("BUS_BENCH_QUOTE", a.quote)     # children inherit it
     if a.one:
@@ -342,7 +350,8 @@ def main() -> int:
         return 0
     if a.serve:
         parts = a.serve.split(",")
-        serve(parts[0], [int(x) for x in parts[1:-3]], int(parts[-3]), float(parts[-2]), parts[-1] == "1")
+        serve(parts[0], [int(x) for x in parts[1:-4]], int(parts[-4]), float(parts[-3]), parts[-2] == "1",
+              parts[-1] == "1")
         return 0
     res: dict = {}
     print(f"load average before: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores (shared machine: figures vary)")
