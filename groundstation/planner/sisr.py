@@ -18,6 +18,7 @@ The search's figures are internal: the caller re-scores the result with `evaluat
 """
 from __future__ import annotations
 
+import copy
 import math
 import time
 from dataclasses import dataclass
@@ -34,9 +35,12 @@ L_MAX = 10.0           # longest string removed (SISR's L^max)
 BLINK = 0.01           # probability of skipping an insertion place (SISR's blink rate)
 SPLIT = 0.5            # probability of a split string (a kept substring in the removed range)
 SWAP_P = 0.05          # share of iterations that swap two UAVs' whole routes instead
+TAIL_P = 0.1           # share of iterations that exchange two routes' tails (2-opt*)
 ADAPT_EVERY = 50       # iterations between updates of the warp price lam
 FEASIBLE_SHARE = 0.5   # target share of visited plans without warp
-T0_REL, TF_REL = 0.4, 0.004   # temperatures, relative to the mean nearest-neighbour distance
+T0_REL, TF_REL = 1.0, 0.01    # temperatures, relative to the mean nearest-neighbour distance
+LANES = 4              # searches run side by side at first (see run)
+LANE_SHARE = 0.3       # share of the budget they share before the best goes on alone
 
 
 @dataclass
@@ -226,22 +230,90 @@ class RuinRecreate:
         self._refresh(m2)
         return True
 
+    def _tail_exchange(self) -> None:
+        """2-opt*: a target k and one of its near targets k2 on another route; k's route goes on
+        with k2 and what followed it, k2's route with what followed k (whole cluster visits change
+        hands in one step)."""
+        rng = self.rng
+        k = int(rng.integers(self.n))
+        a_m = int(self.own[k])
+        near = [int(x) for x in self.adj[k][:10] if self.own[x] != a_m]
+        if not near:
+            return
+        k2 = near[int(rng.integers(len(near)))]
+        b_m = int(self.own[k2])
+        a, b = self.routes[a_m], self.routes[b_m]
+        p, q = a.index(k), b.index(k2)
+        self.routes[a_m], self.routes[b_m] = a[:p + 1] + b[q:], b[:q] + a[p + 1:]
+        self._refresh(a_m)
+        self._refresh(b_m)
+
     # -- main loop -----------------------------------------------------------------------------
-    def run(self, routes: list[list[int]], time_limit: float | None = 5.0, max_iter: int | None = None,
-            clock: Callable[[], float] = time.perf_counter) -> Result:
-        """Anneal from `routes`; stops at `time_limit` s or after `max_iter` ruins. The best plan
-        without warp (every deadline met) is returned, else the least-warped one."""
+    def fork(self, seed: int) -> "RuinRecreate":
+        """A second search on the same instance: shares the read-only tables, owns its state."""
+        o = copy.copy(self)
+        o.rng = np.random.default_rng(seed)
+        for k in ("own", "pred", "xp", "wp", "lat", "legd", "typ", "wj", "last", "xend", "rwarp", "rdist"):
+            setattr(o, k, getattr(self, k).copy())
+        o.routes = [r[:] for r in self.routes]
+        return o
+
+    def _start(self, routes: list[list[int]]) -> None:
         self.load(routes)
-        lam0 = float(np.mean([t.cruise_speed for t in self.inst.scenario.uav_types]))
-        lam = lam0
-        D, Wt = float(self.rdist.sum()), float(self.rwarp.sum())
-        cur = D + lam * Wt
-        best_key, best_routes, best_at, it = (Wt > 0.0, Wt if Wt > 0 else D), [r[:] for r in self.routes], 0, 0
-        if self.n < 2 and Wt == 0.0:
-            return Result(best_routes, D, 0, 0, True)
+        self.lam0 = self.lam = float(np.mean([t.cruise_speed for t in self.inst.scenario.uav_types]))
+        self.D, self.Wt = float(self.rdist.sum()), float(self.rwarp.sum())
+        self.cur = self.D + self.lam * self.Wt
+        self.best_key = (self.Wt > 0.0, self.Wt if self.Wt > 0 else self.D)
+        self.best_routes, self.best_at, self.it, self.n_ok = [r[:] for r in self.routes], 0, 0, 0
+
+    def _step(self, temp: float, it: int) -> None:
+        """One ruin-and-recreate (or route swap), accepted by the annealing rule; `it` is the
+        global iteration number recorded as best_at."""
+        self.it += 1
+        if self.it % ADAPT_EVERY == 0:         # warp price: about FEASIBLE_SHARE plans on time
+            share, self.n_ok = self.n_ok / ADAPT_EVERY, 0
+            lam = self.lam
+            lam = min(lam * 1.25, self.lam0 * 1e3) if share < FEASIBLE_SHARE - 0.1 else \
+                max(lam / 1.25, self.lam0 * 1e-2) if share > FEASIBLE_SHARE + 0.1 else lam
+            self.lam = lam
+            self.cur = self.D + lam * self.Wt
+        saved = [r[:] for r in self.routes]
+        u = self.rng.random()
+        if self.M > 1 and u < SWAP_P:
+            self._swap_routes()
+        elif self.M > 1 and u < SWAP_P + TAIL_P:
+            self._tail_exchange()
+        else:
+            removed, _ = self._ruin()
+            self._recreate(removed, self.lam)
+        nD, nW = float(self.rdist.sum()), float(self.rwarp.sum())
+        new = nD + self.lam * nW
+        if new < self.cur - temp * math.log(self.rng.random() or 1e-300):
+            self.cur, self.D, self.Wt = new, nD, nW
+            key = (nW > 0.0, nW if nW > 0 else nD)
+            if key < self.best_key:
+                self.best_key, self.best_routes, self.best_at = key, [r[:] for r in self.routes], it
+        else:
+            touched = [m for m in range(self.M) if self.routes[m] != saved[m]]
+            self.routes = saved
+            for m in touched:
+                self._refresh(m)
+        self.n_ok += self.Wt == 0.0
+
+    def run(self, routes: list[list[int]], time_limit: float | None = 5.0, max_iter: int | None = None,
+            lanes: int | None = None, clock: Callable[[], float] = time.perf_counter) -> Result:
+        """Anneal from `routes`; stops at `time_limit` s or after `max_iter` steps in all. For the
+        first LANE_SHARE of the budget `lanes` searches (seeded apart) take turns, then the one
+        with the best plan so far goes on alone: restarts that keep the luckiest start. The best
+        plan without warp (every deadline met) is returned, else the least-warped one."""
+        self._start(routes)
+        if self.n < 2 and self.Wt == 0.0:
+            return Result(self.best_routes, self.D, 0, 0, True)
+        lanes = int(LANES if lanes is None else lanes)
+        pool = [self] + [self.fork(int(self.rng.integers(1 << 31))) for _ in range(max(1, lanes) - 1)]
         t0, tf = T0_REL * self.scale, TF_REL * self.scale
         start = clock()
-        n_ok = 0
+        it = 0
         while True:
             if max_iter is not None:
                 if it >= max_iter:
@@ -251,31 +323,11 @@ class RuinRecreate:
                 frac = (clock() - start) / time_limit
                 if frac >= 1.0:
                     break
+            if len(pool) > 1 and frac >= LANE_SHARE:
+                pool = [min(pool, key=lambda x: x.best_key)]
             temp = t0 * (tf / t0) ** frac
-            it += 1
-            if it % ADAPT_EVERY == 0:
-                share, n_ok = n_ok / ADAPT_EVERY, 0
-                lam = min(lam * 1.25, lam0 * 1e3) if share < FEASIBLE_SHARE - 0.1 else \
-                    max(lam / 1.25, lam0 * 1e-2) if share > FEASIBLE_SHARE + 0.1 else lam
-                cur = D + lam * Wt
-            saved = [r[:] for r in self.routes]
-            if self.M > 1 and self.rng.random() < SWAP_P:
-                removed = []
-                self._swap_routes()
-            else:
-                removed, _ = self._ruin()
-                self._recreate(removed, lam)
-            nD, nW = float(self.rdist.sum()), float(self.rwarp.sum())
-            new = nD + lam * nW
-            if new < cur - temp * math.log(self.rng.random() or 1e-300):
-                cur, D, Wt = new, nD, nW
-                key = (Wt > 0.0, Wt if Wt > 0 else D)
-                if key < best_key:
-                    best_key, best_routes, best_at = key, [r[:] for r in self.routes], it
-            else:
-                touched = [m for m in range(self.M) if self.routes[m] != saved[m]]
-                self.routes = saved
-                for m in touched:
-                    self._refresh(m)
-            n_ok += Wt == 0.0
-        return Result(best_routes, best_key[1], it, best_at, not best_key[0])
+            for lane in pool:
+                it += 1
+                lane._step(temp, it)
+        win = min(pool, key=lambda x: x.best_key)
+        return Result(win.best_routes, win.best_key[1], it, win.best_at, not win.best_key[0])
