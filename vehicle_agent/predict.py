@@ -127,24 +127,32 @@ def best_insertion(p: UavProfile, s: MissionSchedule, pr: Progress, position: Ve
     work = p.work(activities) + p.handover_time
     holding = pr.hold_since is not None and vis and pr.seq == vis[0].waypoint_seq
     base_end = base[-1][1] if base else pr.now
+    # after the inserted work the route is unchanged from vis[i] on: with rest-to-rest legs its times
+    # only shift, so one pass of prefix sums (and suffix minima of the deadline margins) prices every
+    # insertion place with two new legs instead of re-flying the rest of the route each time
+    n = len(vis)
+    pre = [0.0] * max(n, 1)                  # pre[j]: flight + hold from vis[0]'s end to vis[j]'s end
+    for j in range(1, n):
+        pre[j] = pre[j - 1] + flight(p, vis[j - 1].position, vis[j].position)[0] + vis[j].hold
+    room = [math.inf] * (n + 1)              # room[i]: min over j >= i of (deadline_j + margin - pre[j])
+    for j in range(n - 1, -1, -1):
+        room[j] = min(room[j + 1], vis[j].meta.deadline + margin - pre[j])
     best: Insertion | None = None
-    for i in range(1 if holding else 0, len(vis) + 1):
+    for i in range(1 if holding else 0, n + 1):
         t0 = base[i - 1][1] if i > 0 else pr.now
         a = vis[i - 1].position if i > 0 else pr.position
         fk, _ = flight(p, a, position)
         finish = t0 + fk + work
-        if finish > deadline + margin:
+        if finish > deadline + margin or (best is not None and finish >= best.finish):
             continue
-        t, ok, prev = finish, True, position
-        for v in vis[i:]:
-            fv, _ = flight(p, prev, v.position)
-            t += fv + v.hold
-            if t > v.meta.deadline + margin:
-                ok = False
-                break
-            prev = v.position
-        if ok and (best is None or finish < best.finish):
-            best = Insertion(i, finish, t - base_end if vis[i:] else finish - base_end)
+        if i < n:
+            t = finish + flight(p, position, vis[i].position)[0] + vis[i].hold      # vis[i]'s new end
+            if t - pre[i] > room[i]:
+                continue
+            end = t + pre[n - 1] - pre[i]
+        else:
+            end = finish
+        best = Insertion(i, finish, end - base_end)
     return best
 
 

@@ -81,3 +81,47 @@ def test_insert_and_remove_keep_a_valid_mission():
     s3 = decode(encode(remove_visit(P, s2, pr, 1), ORIGIN), ORIGIN)
     assert [v.target for v in s3.visits] == [v.target for v in s2.visits if v.target != 1]
     assert coming(s3, 0) == list(s3.visits)
+
+
+def _brute_force(p, s, pr, position, activities, deadline, margin):
+    """best_insertion as first written: re-fly the rest of the route for every insertion place."""
+    from vehicle_agent.predict import Insertion, flight
+    base = forecast(p, s, pr)
+    if any(end > s.visit(t).meta.deadline + margin for t, end, _ in base):
+        return None
+    vis = coming(s, pr.seq)
+    work, base_end, best = p.work(activities) + p.handover_time, base[-1][1] if base else pr.now, None
+    for i in range(len(vis) + 1):
+        finish = (base[i - 1][1] if i else pr.now) + flight(p, vis[i - 1].position if i else pr.position, position)[0] + work
+        if finish > deadline + margin:
+            continue
+        t, ok, prev = finish, True, position
+        for v in vis[i:]:
+            t += flight(p, prev, v.position)[0] + v.hold
+            ok, prev = ok and t <= v.meta.deadline + margin, v.position
+        if ok and (best is None or finish < best.finish):
+            best = Insertion(i, finish, t - base_end if vis[i:] else finish - base_end)
+    return best
+
+
+def test_best_insertion_prices_every_place_like_re_flying_the_route():
+    import random
+    from dataclasses import replace
+    rng = random.Random(3)
+    boxes = (((100.0, 100.0, 0.0), (120.0, 120.0, 80.0)), ((300.0, 50.0, 0.0), (320.0, 70.0, 80.0)))
+    clear = lambda q: not any(lo[0] - 8 < q[0] < hi[0] + 8 and lo[1] - 8 < q[1] < hi[1] + 8 for lo, hi in boxes)
+    found = 0
+    for trial in range(120):
+        prof = replace(P, obstacles=boxes if trial % 2 else ())
+        pts = [q for q in ((rng.uniform(0, 400), rng.uniform(0, 400), 30.0) for _ in range(rng.randint(0, 6))) if clear(q)]
+        s = sched(*[(i + 1, q, rng.uniform(40, 150) * (i + 1)) for i, q in enumerate(pts)])
+        pr = Progress(now=rng.uniform(0, 20), position=(0.0, 0.0, 30.0), seq=2)
+        pos, dl = (rng.uniform(0, 400), rng.uniform(0, 400), 30.0), rng.uniform(50, 1000)
+        if not clear(pos):
+            continue
+        a, b = _brute_force(prof, s, pr, pos, ALL_ACTIVITIES, dl, -5.0), best_insertion(prof, s, pr, pos, ALL_ACTIVITIES, dl, -5.0)
+        assert (a is None) == (b is None), trial
+        if a is not None:
+            found += 1
+            assert (a.index, a.finish, a.detour) == (b.index, pytest.approx(b.finish), pytest.approx(b.detour)), trial
+    assert found > 40
