@@ -86,6 +86,7 @@ class Bus:
         self._subs: list[Subscription] = []
         self._closed = False
         self.malformed_reasons: deque[tuple[str, str]] = deque(maxlen=32)   # (key, reason), newest last
+        self.on_mail: Callable[["Bus"], None] | None = None   # fn(bus) after a message reached an inbox()
 
     @classmethod
     def open(cls, config: BusConfig, *, loss: Loss | None = None, name: str = "") -> "Bus":
@@ -209,7 +210,9 @@ class Bus:
 
     def inbox(self, key_expr: str, types: tuple[type, ...] | None = None,
               maxsize: int = 10000) -> tuple["queue.Queue[tuple[str, Any]]", Subscription]:
-        """A queue of (key, message) to poll from the caller's own thread; full queue -> dropped."""
+        """A queue of (key, message) to poll from the caller's own thread; full queue -> dropped.
+        `bus.on_mail(bus)`, if set, is called (on Zenoh's thread) after each message, so the caller
+        can sleep until mail comes instead of polling."""
         q: queue.Queue[tuple[str, Any]] = queue.Queue(maxsize)
 
         def put(key: str, msg: Any) -> None:
@@ -217,6 +220,9 @@ class Bus:
                 q.put_nowait((key, msg))
             except queue.Full:
                 self._count("dropped_in")
+                return
+            if self.on_mail is not None:
+                self.on_mail(self)
 
         return q, self.subscribe(key_expr, put, types)
 

@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import logging
 import math
+import select
+import socket
 import threading
 import time
 import uuid
@@ -70,18 +72,22 @@ class VehicleAgent:
         self._stalled_since: float | None = None
         self.autopilot = (self.uav, autopilot_compid)
         self.link_ok = False                   # autopilot heard within Link.lost_after
-        # the FSM's own lock: collaboration messages are handled on the bus's thread as they arrive
-        # (a round is several hops; a polled queue would add up to a step's wait to each), everything
-        # else on the agent's thread in step()
-        self._lock = threading.RLock()
-        collab = [(k, COLLAB_TYPES) for k in bus_keys.collab_broadcast(self.mission)] + [
+        keys = [(k, COLLAB_TYPES) for k in bus_keys.collab_broadcast(self.mission)] + [
             (bus_keys.collab_inbox(self.mission, self.uav), COLLAB_TYPES),
-            (bus_keys.all_claims(self.mission), (Claims,))]    # not uav/*/event: peers' transitions are N^2
-        polled = [(bus_keys.gcs(self.mission, "plan"), (GcsPlan,)), (bus_keys.all_states(self.mission), (UavState,))]
-        self._subs = [bus.subscribe(k, self._on_bus, types) for k, types in collab]
-        pairs = [bus.inbox(k, types) for k, types in polled]
-        self._queues = tuple(q for q, _ in pairs)
-        self._subs += [sub for _, sub in pairs]
+            (bus_keys.all_claims(self.mission), (Claims,)),    # not uav/*/event: peers' transitions are N^2
+            (bus_keys.gcs(self.mission, "plan"), (GcsPlan,)),
+            (bus_keys.all_states(self.mission), (UavState,))]
+        pairs = [bus.inbox(k, types) for k, types in keys]
+        self._queues, self._subs = tuple(q for q, _ in pairs), [sub for _, sub in pairs]
+        # woken by bus mail, not only by MAVLink: a collaboration round is several bus hops, and a
+        # step that slept its whole poll_wait on the autopilot's socket would add that to each. (An
+        # AgentPool sets the bus's on_mail to its own wake-up; messages are always handled on the
+        # agent's or the pool's thread, so the FSM needs no lock.)
+        self._wake_r, self._wake_w = socket.socketpair()
+        self._wake_r.setblocking(False)
+        self._wake_w.setblocking(False)
+        if getattr(bus, "on_mail", None) is None:
+            bus.on_mail = self._mail
         self._saw_takeoff = False              # watched the mission start (else: joined it late)
         self._past_takeoff: float | None = None
         self._started_wall = wall()
@@ -145,25 +151,42 @@ class VehicleAgent:
         for s in self._subs:
             s.close()
         self.conn.close()
+        self._wake_r.close()
+        self._wake_w.close()
 
     # -- one iteration -------------------------------------------------------------------------
+    def _mail(self, bus: Any = None) -> None:
+        """A message reached one of our bus inboxes (called on a Zenoh thread): end the step's wait."""
+        try:
+            self._wake_w.send(b"!")
+        except OSError:                  # full (a wake-up is pending anyway) or closed at shutdown
+            pass
+
+    def _wait(self, wait: float) -> list:
+        """MAVLink messages, waiting up to `wait` s for the autopilot's socket or bus mail."""
+        out = self.conn.receive(0.0)
+        if out or wait <= 0 or any(not q.empty() for q in self._queues):
+            return out
+        fd = getattr(getattr(self.conn, "conn", None), "fd", None)
+        if not isinstance(fd, int) or fd < 0:
+            return self.conn.receive(wait)
+        try:
+            select.select([fd, self._wake_r], [], [], wait)
+        except (OSError, ValueError):
+            return self.conn.receive(wait)
+        try:
+            while self._wake_r.recv(4096):
+                pass
+        except OSError:
+            pass
+        return self.conn.receive(0.0)
+
     def step(self, wait: float | None = None) -> None:
         wall = self.wall()
         wait = self.poll_wait if wait is None else wait
-        with self._lock:
-            out = self.link.poll(wall) + self.client.poll(wall)
-        for m in out:
+        for m in self.link.poll(wall) + self.client.poll(wall):
             self.conn.send(m)
-        received = self.conn.receive(wait)           # the only wait, outside the lock
-        with self._lock:
-            self._step(wall, received)
-
-    def _on_bus(self, key: str, m: Any) -> None:
-        with self._lock:
-            self._bus_message(m)
-
-    def _step(self, wall: float, received: list) -> None:
-        for msg in received:
+        for msg in self._wait(wait):
             self.link.handle(msg, self.wall())
             for m in self.client.handle(msg, self.wall()):
                 self.conn.send(m)
