@@ -103,6 +103,8 @@ class AgentPool:
                     last_sweep = now
                     self.sweeps += 1
                     for a in agents:
+                        if self._stop.is_set():        # stopping: leave the rest to stop()
+                            break
                         self._step(a)
                     continue
                 stepped = set()
