@@ -1,5 +1,6 @@
 """Recorder benchmark: sustained throughput with zero loss, CPU share at a 250-vehicle traffic rate,
-and the replay summary of a 1-million-message recording.
+the replay summary of a 1-million-message recording, and what the agents' FSM input taps (for
+`swarm replay --check`) cost per FSM call.
 
 Traffic model of one emulated vehicle (per second, as the emulator and toolchain.md describe it):
 received HEARTBEAT 1, GLOBAL_POSITION_INT 5, SYS_STATUS 1, MISSION_CURRENT 1, ATTITUDE 1; sent GCS
@@ -196,6 +197,33 @@ def bench_million(tmp: str, target: int, vehicles: int) -> dict[str, float]:
             "targets_completed": s["targets_completed"]}
 
 
+def bench_fsm_tap(calls: int = 20000) -> list[tuple[str, float, float]]:
+    """CPU per CollabFSM call without and with its input tap (swarmlink.record_fsm), in us: what an
+    agent pays to make `swarm replay --check` exact. Claims from 250 peers, idle polls, forecasts."""
+    from swarmlink.collab_messages import Claims
+    from swarmlink.record_fsm import FsmTap
+    from vehicle_agent.collab_fsm import CollabFSM, Config, Forecast, Owned
+
+    claims = [Claims(uav=u, owned=((100 + u, 1), (200 + u, 1)), closed=(7, 8), time=0.0) for u in range(2, 252)]
+    cases = {"handle(Claims of a peer)": lambda f, k: f.handle(claims[k % 250], k * 1e-3),
+             "poll, nothing due": lambda f, k: f.poll(k * 1e-3),
+             "handle(Forecast), on time": lambda f, k: f.handle(Forecast(((1, 100.0, 0), (2, 200.0, 0))), k * 1e-3)}
+    rows = []
+    for name, call in cases.items():
+        us = []
+        for tapped in (False, True):
+            f = CollabFSM(1, [Owned(t, 1, (10.0 * t, 0.0, 30.0), 500.0) for t in range(1, 6)], lambda r, n: None,
+                          Config(), boot="b")
+            if tapped:
+                FsmTap(f, lambda k, m: None, "bench", wall=lambda: 0.0)
+            c0 = time.process_time()
+            for k in range(calls):
+                call(f, k)
+            us.append((time.process_time() - c0) / calls * 1e6)
+        rows.append((name, us[0], us[1]))
+    return rows
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=3.0, help="per throughput case")
@@ -222,6 +250,10 @@ def main() -> int:
             print(f"{'pymavlink messages' if parsed else 'raw bytes (decoded here)':<26}{c['inputs_per_s']:>10.0f}"
                   f"{c['records_per_s']:>11.0f}{100 * c['baseline_share']:>13.1f}%"
                   f"{100 * c['recording_share']:>14.1f}%{100 * c['recorder_share']:>9.1f}%", flush=True)
+        print()
+        print("CPU per collaboration-FSM call, without / with its input tap (us)")
+        for name, plain, tapped in bench_fsm_tap():
+            print(f"{name:<30}{plain:>8.1f}{tapped:>8.1f}", flush=True)
         print()
         m = bench_million(tmp, a.million, a.vehicles)
         print(f"Replay summary of a {m['messages']}-message recording (target < 20 s)")
