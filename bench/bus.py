@@ -7,7 +7,8 @@
    send time, both CLOCK_MONOTONIC (system-wide on Linux, so comparable across processes), seen by
    the ground station (subscriber on the hub session itself) and by a peer agent (another client).
 2. Collaboration round: N agents, each its own Zenoh client session and the real collaboration FSM
-   (vehicle_agent.collab_fsm) driven by bus callbacks (as vehicle_agent.agent is); agent 1 is at
+   (vehicle_agent.collab_fsm), run by one thread per process woken by the agents' bus inboxes (as
+   vehicle_agent.pool.AgentPool runs agents; a callback only queues the message); agent 1 is at
    risk, every other agent quotes the work with the agent's own estimator (predict.quote on a
    6-target mission among obstacles; --quote fixed: a constant answer) and offers. As real agents
    do, every agent publishes its Claims every 0.5 s (on uav/<id>/claims and uav/<id>/event) and
@@ -29,6 +30,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import queue
 import statistics
 import subprocess
 import sys
@@ -150,7 +152,7 @@ def replace_time(req):
 
 class Group:
     """The agents `ids` hosted by this process: each its own Zenoh client session and real CollabFSM,
-    driven by bus callbacks (as vehicle_agent.agent does), claims every 0.5 s at its own phase.
+    run by one thread woken by their bus inboxes (as an AgentPool runs agents), claims every 0.5 s.
     Agent 1 is the requester (owns one target per round); every other agent's estimator is the
     agent's own (vehicle_agent.predict.quote on a 6-target mission among 5 obstacles, generous
     deadlines, so the work fits); the helper's mission upload is not emulated (WorkInserted at once)."""
@@ -185,18 +187,29 @@ class Group:
                 self.buses[u].publish(key, a, express=not isinstance(a, Transition))   # as the agent
         self.run_out = run_out
 
+        # as vehicle_agent.agent under an AgentPool (swarm run beyond 16 agents): the bus callback only
+        # queues the message and wakes the one thread that runs every agent of this process
+        inbox: queue.SimpleQueue = queue.SimpleQueue()
+
         def on_msg(u: int):
             def cb(key, msg):
-                now = time.monotonic()
                 if isinstance(msg, HelpAward) and msg.helper == u and on_award:
-                    on_award(msg.target, now)
+                    on_award(msg.target, time.monotonic())
+                inbox.put((u, msg))
+            return cb
+
+        def worker():
+            while not self.stop.is_set():
+                try:
+                    u, msg = inbox.get(timeout=0.1)
+                except queue.Empty:
+                    continue
                 with self.locks[u]:
                     try:
-                        out = self.fsms[u].handle(msg, now)
+                        out = self.fsms[u].handle(msg, time.monotonic())
                     except Exception:
-                        return
+                        continue
                 run_out(u, out)
-            return cb
 
         for u, b in self.buses.items():
             keys = K.collab_broadcast(MISSION) + (K.collab_inbox(MISSION, u),) if addressed else (K.collab_all(MISSION),)
@@ -224,6 +237,7 @@ class Group:
                 time.sleep(0.0005)
 
         self.threads = [threading.Thread(target=claimer, daemon=True)]
+        self.threads.append(threading.Thread(target=worker, daemon=True))
         if 1 in ids:
             self.threads.append(threading.Thread(target=poller, daemon=True))
         for t in self.threads:

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
-from functools import lru_cache
 from typing import Sequence
 
 from swarmlink.collab_messages import HelpRequest
@@ -65,13 +64,23 @@ def flight(p: UavProfile, a: Sequence[float], b: Sequence[float]) -> tuple[float
     Cached: a quote tries the work at every place of the route, O(n^2) legs, and is asked by every
     request the agent hears; legs between targets never change, only the first one (from the UAV's
     position) is new each time."""
-    return _flight(p, tuple(map(float, a)), tuple(map(float, b)))
+    world = _WORLDS.get(id(p.obstacles))
+    if world is None or world[0] is not p.obstacles:      # keyed by identity: hashing the obstacle
+        if len(_WORLDS) > 64:                             # boxes on every leg cost more than the leg
+            _WORLDS.clear()
+        world = _WORLDS[id(p.obstacles)] = (p.obstacles, {})
+    legs = world[1]
+    key = (p.cruise_speed, p.max_accel, a if type(a) is tuple else tuple(a), b if type(b) is tuple else tuple(b))
+    hit = legs.get(key)
+    if hit is None:
+        if len(legs) > 8192:
+            legs.clear()
+        pts = shortest_path(tuple(map(float, a)), tuple(map(float, b)), p.obstacles)
+        hit = legs[key] = (path_time(pts, p.cruise_speed, p.max_accel), tuple(tuple(map(float, q)) for q in pts[1:]))
+    return hit
 
 
-@lru_cache(maxsize=8192)
-def _flight(p: UavProfile, a: Vec3, b: Vec3) -> tuple[float, tuple[Vec3, ...]]:
-    pts = shortest_path(a, b, p.obstacles)
-    return path_time(pts, p.cruise_speed, p.max_accel), tuple(tuple(map(float, q)) for q in pts[1:])
+_WORLDS: dict[int, tuple[object, dict]] = {}    # id(obstacles) -> (obstacles, {(speed, accel, a, b): flight})
 
 
 def path_time(pts: Sequence[Sequence[float]], speed: float, accel: float) -> float:
@@ -121,9 +130,9 @@ def best_insertion(p: UavProfile, s: MissionSchedule, pr: Progress, position: Ve
     """Where the work fits without breaking any of the UAV's own deadlines (its slack), earliest finish.
     `margin` (<= 0) tightens every deadline, the agent's risk margin, so helping never puts it at risk."""
     base = forecast(p, s, pr)
-    if any(end > s.visit(t).meta.deadline + margin for t, end, _ in base):
+    vis = coming(s, pr.seq)                      # forecast's order
+    if any(end > v.meta.deadline + margin for (_, end, _), v in zip(base, vis)):
         return None                              # already late itself: no slack to give
-    vis = coming(s, pr.seq)
     work = p.work(activities) + p.handover_time
     holding = pr.hold_since is not None and vis and pr.seq == vis[0].waypoint_seq
     base_end = base[-1][1] if base else pr.now
