@@ -238,7 +238,7 @@ class VehicleAgent:
             if self._unadopted is not None:
                 self._adopt(self._unadopted)
             if self._op is None and msg.total != self.total and msg.total != len(self.items):
-                self._want_download = True
+                self._want_download, self._next_download = True, 0.0    # changed: read it now, not at the retry
             self.total = msg.total
             takeoff = 0 if self.flavor is not None and not self.flavor.home_item else 1
             if self.seq <= takeoff:
@@ -467,7 +467,10 @@ class VehicleAgent:
                     log.warning("agent %s: %s", self.uav, e)
             if self._unadopted is not None and self.seq >= 0:
                 self._adopt(self._unadopted)
-            self._want_download = True
+            # re-read only a copy that may be stale: at x20 a needless download at mission start held
+            # the first handover's upload back by tens of mission seconds
+            if self.schedule is None or self.total != len(self.items):
+                self._want_download = True
             return
         now = self.mission_time()
         if self.fsm is None or now is None or isinstance(m, Transition):     # transitions are for the record
