@@ -44,6 +44,7 @@ from swarmlink.bus import Bus  # noqa: E402
 from swarmlink.bus_config import BusConfig, open_hub  # noqa: E402
 
 MISSION = "bench"
+PROBE = f"{K.mission_prefix(MISSION)}/probe"
 
 
 def pct(xs: list[float], p: float) -> float:
@@ -159,7 +160,7 @@ class Group:
 
     def __init__(self, endpoint: str, ids: list[int], rounds: int, window: float, addressed: bool,
                  on_award=None, on_ack=None, helper_claims: bool = True):
-        from swarmlink.collab_messages import COLLAB_TYPES, HelpAward, topic, topics
+        from swarmlink.collab_messages import COLLAB_TYPES, HelpAward, HelpRequest, topic, topics
         from vehicle_agent.collab_fsm import CollabFSM, Config, InsertWork, Owned, Quote, Transition, WorkInserted
 
         cfg = Config(offer_window=window)
@@ -169,6 +170,9 @@ class Group:
 
         targets = [Owned(1000 + r, 1, (100.0, 100.0, 30.0), deadline=1e9) for r in range(rounds)]
         self.fsms = {u: CollabFSM(u, targets if u == 1 else [], _estimator(u), cfg, boot="b") for u in ids}
+        warm = HelpRequest("0.w.0", 0, 1, 7, (250.0, 250.0, 30.0), 1e9, 0)
+        for u in ids:          # each helper has quoted once before (its own route's legs are cached)
+            self.fsms[u].estimator(warm, 0.0)
 
         def run_out(u: int, out: list) -> None:
             for a in sorted(out, key=lambda m: isinstance(m, Transition)):   # as the agent: peers' first
@@ -217,6 +221,11 @@ class Group:
                 keys += (K.all_claims(MISSION),)
             for kx in keys:
                 b.subscribe(kx, on_msg(u), types=COLLAB_TYPES)
+        # subscriptions propagate to the hub asynchronously: a probe heard by every agent, declared
+        # after its other subscriptions, says the hub routes requests to it (see wait_probed)
+        self.probed: set[int] = set()
+        for u, b in self.buses.items():
+            b.subscribe_raw(PROBE, lambda k, p, u=u: self.probed.add(u))
 
         def claimer():
             period, j, t0 = 0.5, 0, time.monotonic()
@@ -243,6 +252,12 @@ class Group:
         for t in self.threads:
             t.start()
 
+    def wait_probed(self, timeout: float = 120.0) -> bool:
+        end = time.monotonic() + timeout
+        while len(self.probed) < len(self.ids) and time.monotonic() < end:
+            time.sleep(0.05)
+        return len(self.probed) == len(self.ids)
+
     def close(self) -> None:
         self.stop.set()
         for t in self.threads:
@@ -257,6 +272,7 @@ def serve(endpoint: str, ids: list[int], rounds: int, window: float, addressed: 
     awards: dict[int, float] = {}
     g = Group(endpoint, ids, rounds, window, addressed, helper_claims=helper_claims,
               on_award=lambda t, now: awards.setdefault(t, now))
+    g.wait_probed()                        # the parent's hub probes until every process says ready
     print("ready", flush=True)
     sys.stdin.read()
     g.close()
@@ -297,9 +313,22 @@ def bench_rounds(n_agents: int, rounds: int, window: float, addressed: bool, pro
     to_award, to_ack, offers = [], [], []
     failed, t0s = 0, {}
     try:
-        for c in children:
-            assert c.stdout.readline().strip() == "ready"
-        end = time.monotonic() + 60        # barrier: the requester hears every helper's claims
+        probing = threading.Event()
+
+        def probe():
+            while not probing.is_set():
+                hub.publish_raw(PROBE, b"?")
+                probing.wait(0.05)
+        pt = threading.Thread(target=probe, daemon=True)
+        pt.start()
+        try:
+            g.wait_probed()
+            for c in children:
+                assert c.stdout.readline().strip() == "ready"
+        finally:
+            probing.set()
+            pt.join(timeout=2)
+        end = time.monotonic() + 60        # and the requester hears every helper's claims
         while len(g.fsms[1].live_peers(time.monotonic())) < n_agents - 1 and time.monotonic() < end:
             time.sleep(0.05)
         time.sleep(0.3)

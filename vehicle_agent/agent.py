@@ -330,6 +330,10 @@ class VehicleAgent:
         from swarmlink.record_fsm import tap        # its inputs on uav/<id>/fsm, for `swarm replay --check`
         tap(self.fsm, self.bus, self.mission, self.wall)
         self._finished = {t for t, _ in passed}
+        try:
+            predict.warm(self.p, sched)
+        except ValueError as e:                      # no obstacle-free leg: quotes will say so
+            log.warning("agent %s: %s", self.uav, e)
         log.info("agent %s: mission of %d items, %d targets to do", self.uav, len(items), len(owned))
 
     def _measure_rate(self) -> None:

@@ -89,6 +89,14 @@ def path_time(pts: Sequence[Sequence[float]], speed: float, accel: float) -> flo
     return sum(leg_time(math.dist(a, b), speed, accel) for a, b in zip(pts, pts[1:]))
 
 
+def warm(p: UavProfile, s: MissionSchedule) -> None:
+    """Fly the route's legs into the cache once, when a mission is adopted: the first request a
+    helper hears then costs only the legs to and from the requested target (obstacle-aware legs
+    are the expensive part of a quote)."""
+    for a, b in zip(s.visits, s.visits[1:]):
+        flight(p, a.position, b.position)
+
+
 def coming(s: MissionSchedule, seq: int) -> list[MissionVisit]:
     """Visits whose target waypoint is not passed yet (the current one included)."""
     return [v for v in s.visits if v.waypoint_seq >= seq]
