@@ -244,6 +244,11 @@ def _exact(u: int, batches: list[Any], transitions: list[Any], index: dict, res:
                 res.notes.append(f"UAV {u}: bad FSM input record ({e}); checked up to it")
                 complete = False
                 break
+            except Exception as e:               # an altered recording can feed the FSM what it never got live
+                res.notes.append(f"UAV {u}: the re-run FSM failed on a recorded input at t={m.now:.2f}s "
+                                 f"({type(e).__name__}: {e}); checked up to it")
+                complete = False
+                break
             last = m.now
             replayed += [_decision(a, exact=True) for a in out if isinstance(a, Transition)]
         if not complete:

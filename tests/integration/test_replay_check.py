@@ -228,3 +228,23 @@ def test_claims_inputs_point_at_the_recorded_samples(tmp_path):
     assert copy_altered(path, bad, move_claims) >= 1
     r = check(bad)
     assert any("the claims it points at (uav 2" in n and "not in the recording" in n for n in r.notes), r.report()
+
+
+def test_garbage_in_an_input_record_is_a_note_not_a_traceback(tmp_path, capsys):
+    path, bad = str(tmp_path / "ok.mcap"), str(tmp_path / "garbage.mcap")
+    record_round(path, tapped=True)
+
+    def garble(topic: str, data: bytes) -> bytes:
+        if not topic.endswith("/uav/1/fsm"):
+            return data
+        d = json.loads(data)
+        for e in d["entries"]:
+            if e.get("kind") == "forecast":
+                e["ends"] = [[2, "soon", 0]]                  # not a number
+            if e.get("type") == "fsm_start":
+                e["config"] = {**e["config"], "offer_window": 1.5}
+        return json.dumps(d).encode()
+    copy_altered(path, bad, garble)
+    assert main(["replay", bad, "--check"]) in (0, 4)
+    out = capsys.readouterr().out
+    assert "UAV 1: bad FSM input record" in out and "Traceback" not in out
