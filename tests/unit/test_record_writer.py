@@ -20,7 +20,7 @@ def write(cls, compression, chunk_size, seed=3) -> bytes:
     for k in range(3000):
         t += rnd.randint(-1000, 5000)                  # log times not always in order
         c = rnd.choice(chans)
-        w.add_message(c, log_time=t, data=bytes(rnd.randrange(256) for _ in range(rnd.randint(0, 80))),
+        w.add_message(c, log_time=t, data=rnd.randbytes(rnd.randint(0, 80)),
                       publish_time=t - 7, sequence=k)
         if k == 1500:
             w.add_metadata("m", {"a": "b"})
