@@ -152,20 +152,29 @@ def replace_time(req):
 
 
 class Group:
-    """The agents `ids` hosted by this process: each its own Zenoh client session and real CollabFSM,
-    run by one thread woken by their bus inboxes (as an AgentPool runs agents), claims every 0.5 s.
+    """The agents `ids` hosted by this process, each with the real CollabFSM, run by one thread woken
+    by their bus inboxes (Bus.on_mail, as an AgentPool runs agents), claims every 0.5 s. shared=False:
+    each agent its own Zenoh client session (as separate vehicles have); True: one session for all,
+    their inboxes through vehicle_agent.pool.SharedInboxes (as `swarm run` hosts its agents).
     Agent 1 is the requester (owns one target per round); every other agent's estimator is the
     agent's own (vehicle_agent.predict.quote on a 6-target mission among 5 obstacles, generous
     deadlines, so the work fits); the helper's mission upload is not emulated (WorkInserted at once)."""
 
     def __init__(self, endpoint: str, ids: list[int], rounds: int, window: float, addressed: bool,
-                 on_award=None, on_ack=None, helper_claims: bool = True):
+                 on_award=None, on_ack=None, helper_claims: bool = True, shared: bool = False):
         from swarmlink.collab_messages import COLLAB_TYPES, HelpAward, HelpRequest, topic, topics
         from vehicle_agent.collab_fsm import CollabFSM, Config, InsertWork, Owned, Quote, Transition, WorkInserted
 
         cfg = Config(offer_window=window)
         self.ids, self.stop = ids, threading.Event()
-        self.buses = {u: Bus.open(BusConfig.client(endpoint), name=f"a{u}") for u in ids}
+        self.shared = None
+        if shared:
+            from swarmlink.bus_config import open_session
+            from vehicle_agent.pool import SharedInboxes
+            self.shared = SharedInboxes(open_session(BusConfig.client(endpoint)))
+            self.buses = {u: self.shared.bus(f"a{u}") for u in ids}
+        else:
+            self.buses = {u: Bus.open(BusConfig.client(endpoint), name=f"a{u}") for u in ids}
         self.locks = {u: threading.Lock() for u in ids}
 
         targets = [Owned(1000 + r, 1, (100.0, 100.0, 30.0), deadline=1e9) for r in range(rounds)]
@@ -191,41 +200,40 @@ class Group:
                 self.buses[u].publish(key, a, express=not isinstance(a, Transition))   # as the agent
         self.run_out = run_out
 
-        # as vehicle_agent.agent under an AgentPool (swarm run beyond 16 agents): the bus callback only
-        # queues the message and wakes the one thread that runs every agent of this process
-        inbox: queue.SimpleQueue = queue.SimpleQueue()
-
-        def on_msg(u: int):
-            def cb(key, msg):
-                if isinstance(msg, HelpAward) and msg.helper == u and on_award:
-                    on_award(msg.target, time.monotonic())
-                inbox.put((u, msg))
-            return cb
+        # as vehicle_agent.agent under an AgentPool (swarm run beyond 16 agents): the agents' inboxes
+        # wake the one thread that runs every agent of this process
+        mail: queue.SimpleQueue = queue.SimpleQueue()
+        self.queues: dict[int, list] = {}
 
         def worker():
             while not self.stop.is_set():
                 try:
-                    u, msg = inbox.get(timeout=0.1)
+                    u = mail.get(timeout=0.1)
                 except queue.Empty:
                     continue
-                with self.locks[u]:
-                    try:
-                        out = self.fsms[u].handle(msg, time.monotonic())
-                    except Exception:
-                        continue
-                run_out(u, out)
+                for q in self.queues[u]:
+                    while not q.empty():
+                        _, msg = q.get_nowait()
+                        now = time.monotonic()
+                        if isinstance(msg, HelpAward) and msg.helper == u and on_award:
+                            on_award(msg.target, now)
+                        with self.locks[u]:
+                            try:
+                                out = self.fsms[u].handle(msg, now)
+                            except Exception:
+                                continue
+                        run_out(u, out)
 
         for u, b in self.buses.items():
             keys = K.collab_broadcast(MISSION) + (K.collab_inbox(MISSION, u),) if addressed else (K.collab_all(MISSION),)
             if u == 1 or helper_claims:                                     # claims: as agents do
                 keys += (K.all_claims(MISSION),)
-            for kx in keys:
-                b.subscribe(kx, on_msg(u), types=COLLAB_TYPES)
+            self.queues[u] = [b.inbox(kx, COLLAB_TYPES)[0] for kx in keys]
+            b.on_mail = lambda bus, u=u: mail.put(u)
         # subscriptions propagate to the hub asynchronously: a probe heard by every agent, declared
         # after its other subscriptions, says the hub routes requests to it (see wait_probed)
         self.probed: set[int] = set()
-        for u, b in self.buses.items():
-            b.subscribe_raw(PROBE, lambda k, p, u=u: self.probed.add(u))
+        self._probes = [b.subscribe_raw(PROBE, lambda k, p, u=u: self.probed.add(u)) for u, b in self.buses.items()]
 
         def claimer():
             period, j, t0 = 0.5, 0, time.monotonic()
@@ -256,6 +264,8 @@ class Group:
         end = time.monotonic() + timeout
         while len(self.probed) < len(self.ids) and time.monotonic() < end:
             time.sleep(0.05)
+        for sub in self._probes:           # local subscribers cost every put in the session a scan
+            sub.close()
         return len(self.probed) == len(self.ids)
 
     def close(self) -> None:
@@ -264,13 +274,17 @@ class Group:
             t.join(timeout=2)
         for b in self.buses.values():
             b.close()
+        if self.shared is not None:
+            self.shared.close()
+            self.shared.session.close()
 
 
-def serve(endpoint: str, ids: list[int], rounds: int, window: float, addressed: bool, helper_claims: bool) -> None:
+def serve(endpoint: str, ids: list[int], rounds: int, window: float, addressed: bool, helper_claims: bool,
+          shared: bool) -> None:
     """A child process hosting helpers `ids` until stdin closes; prints their award times (CLOCK_MONOTONIC
     is system-wide on Linux, so the parent can compare them with its own)."""
     awards: dict[int, float] = {}
-    g = Group(endpoint, ids, rounds, window, addressed, helper_claims=helper_claims,
+    g = Group(endpoint, ids, rounds, window, addressed, helper_claims=helper_claims, shared=shared,
               on_award=lambda t, now: awards.setdefault(t, now))
     g.wait_probed()                        # the parent's hub probes until every process says ready
     print("ready", flush=True)
@@ -279,7 +293,8 @@ def serve(endpoint: str, ids: list[int], rounds: int, window: float, addressed: 
     print(json.dumps(awards), flush=True)
 
 
-def bench_rounds(n_agents: int, rounds: int, window: float, addressed: bool, procs: int = 0) -> dict[str, float]:
+def bench_rounds(n_agents: int, rounds: int, window: float, addressed: bool, procs: int = 0,
+                 shared: bool = False) -> dict[str, float]:
     """procs 0: all agents in this process; else agent 1 here, the helpers split over `procs` child
     processes. addressed=False: every agent subscribes collab/** (offers reach everyone); True:
     offers, declines and acks go to the requester's inbox, everyone else hears only broadcasts."""
@@ -307,9 +322,10 @@ def bench_rounds(n_agents: int, rounds: int, window: float, addressed: bool, pro
             if part:
                 children.append(subprocess.Popen(
                     [sys.executable, __file__, "--serve", f"{hubcfg.endpoint},{','.join(map(str, part))},"
-                     f"{rounds},{window},{int(addressed)},{int(helper_claims)}"], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True))
+                     f"{rounds},{window},{int(addressed)},{int(helper_claims)},{int(shared)}"], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True))
     g = Group(hubcfg.endpoint, [1] if procs else [1] + helpers, rounds, window, addressed,
-              on_award=lambda t, now: awards.setdefault(t, now), on_ack=on_ack, helper_claims=helper_claims)
+              on_award=lambda t, now: awards.setdefault(t, now), on_ack=on_ack, helper_claims=helper_claims,
+              shared=shared)
     to_award, to_ack, offers = [], [], []
     failed, t0s = 0, {}
     try:
@@ -378,23 +394,23 @@ def main() -> int:
     ap.add_argument("--agents", default="5,50,250")
     ap.add_argument("--window", type=float, default=1.0,
                     help="the FSM's offer window, an upper bound: rounds end when every live peer answered (s)")
-    ap.add_argument("--procs", default="0,4",
+    ap.add_argument("--procs", default="0,4",   # with shared sessions; per-agent sessions run at procs 0
                     help="helper processes per configuration (0: every agent in this process), comma-separated")
     ap.add_argument("--quote", choices=("agent", "fixed"), default="agent",
                     help="helpers' estimator: the agent's predict.quote, or a fixed answer (no flight model)")
     ap.add_argument("--json", action="store_true")
-    ap.add_argument("--one", help=argparse.SUPPRESS)     # internal: N,addressed,rounds,window,procs -> JSON
-    ap.add_argument("--serve", help=argparse.SUPPRESS)   # internal: endpoint,ids...,rounds,window,addressed,claims
+    ap.add_argument("--one", help=argparse.SUPPRESS)     # internal: N,addressed,rounds,window,procs,shared -> JSON
+    ap.add_argument("--serve", help=argparse.SUPPRESS)   # internal: endpoint,ids...,rounds,window,addressed,claims,shared
     a = ap.parse_args()
     os.environ.setdefault("BUS_BENCH_QUOTE", a.quote)     # children inherit it
     if a.one:
-        n, addressed, rounds, window, procs = a.one.split(",")
-        print(json.dumps(bench_rounds(int(n), int(rounds), float(window), addressed == "1", int(procs))))
+        n, addressed, rounds, window, procs, shared = a.one.split(",")
+        print(json.dumps(bench_rounds(int(n), int(rounds), float(window), addressed == "1", int(procs), shared == "1")))
         return 0
     if a.serve:
         parts = a.serve.split(",")
-        serve(parts[0], [int(x) for x in parts[1:-4]], int(parts[-4]), float(parts[-3]), parts[-2] == "1",
-              parts[-1] == "1")
+        serve(parts[0], [int(x) for x in parts[1:-5]], int(parts[-5]), float(parts[-4]), parts[-3] == "1",
+              parts[-2] == "1", parts[-1] == "1")
         return 0
     res: dict = {}
     print(f"load average before: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores (shared machine: figures vary)")
@@ -406,17 +422,19 @@ def main() -> int:
     res["latency"] = rows
     print()
     print(f"Collaboration round (real CollabFSM, helper upload not emulated, quote {a.quote}; procs 0 = all agents "
-          "in one Python process, else agent 1 alone and the helpers in that many processes)")
-    print(f"{'subscriptions':<15}{'agents':>7}{'procs':>6}{'window':>7}{'rounds':>7}{'offers':>7}{'req->award p50':>16}"
+          "in one Python process, else agent 1 alone and the helpers in that many processes; sessions: one "
+          "per agent, or one per process shared through SharedInboxes as swarm run does)")
+    print(f"{'subscriptions':<15}{'agents':>7}{'procs':>6}{'sessions':>9}{'rounds':>7}{'offers':>7}{'req->award p50':>16}"
           f"{'p99':>8}{'req->ack p50':>14}{'p99':>8}   (ms)")
     res["rounds"] = []
     sizes = [int(x) for x in a.agents.split(",")]
     procs = [int(x) for x in a.procs.split(",")]
-    configs = [(True, n, p) for n in sizes for p in procs] + [(False, n, 0) for n in sizes if n <= 50]
-    for addressed, n, p in configs:
+    configs = [(True, n, 0, False) for n in sizes] + [(True, n, p, True) for n in sizes for p in procs]
+    configs += [(False, n, 0, False) for n in sizes if n <= 50]
+    for addressed, n, p, shared in configs:
         rounds = a.rounds if n <= 50 else max(10, a.rounds // 2)
         # each configuration in a fresh process: a saturated one must not slow the next
-        out = subprocess.run([sys.executable, __file__, "--one", f"{n},{int(addressed)},{rounds},{a.window},{p}"],
+        out = subprocess.run([sys.executable, __file__, "--one", f"{n},{int(addressed)},{rounds},{a.window},{p},{int(shared)}"],
                              capture_output=True, text=True, timeout=600)
         try:
             r = json.loads(out.stdout.strip().splitlines()[-1])
@@ -424,7 +442,7 @@ def main() -> int:
             print(f"  {n} agents: the round benchmark failed: {out.stderr[-500:]}", file=sys.stderr)
             continue
         res["rounds"].append(r)
-        head = f"{'inbox' if addressed else 'collab/**':<15}{n:>7}{p:>6}{1e3 * a.window:>7.0f}"
+        head = f"{'inbox' if addressed else 'collab/**':<15}{n:>7}{p:>6}{'shared' if shared else 'agent':>9}"
         if r["failed"] and not r["rounds"]:
             print(f"{head}      0   no round completed", flush=True)
             continue
