@@ -429,7 +429,10 @@ def main() -> int:
     res["rounds"] = []
     sizes = [int(x) for x in a.agents.split(",")]
     procs = [int(x) for x in a.procs.split(",")]
-    configs = [(True, n, 0, False) for n in sizes] + [(True, n, p, True) for n in sizes for p in procs]
+    # a session per agent only up to 50: 250 sessions in one Python process (hundreds of Zenoh threads
+    # on one GIL) take about the whole offer window per round here, which neither swarm run (shared
+    # session) nor a real swarm (a CPU per vehicle) has
+    configs = [(True, n, 0, False) for n in sizes if n <= 50] + [(True, n, p, True) for n in sizes for p in procs]
     configs += [(False, n, 0, False) for n in sizes if n <= 50]
     for addressed, n, p, shared in configs:
         rounds = a.rounds if n <= 50 else max(10, a.rounds // 2)
