@@ -86,24 +86,31 @@ SISR_MOVES = 20   # annealer moves one ruin-and-recreate step counts for under m
 
 def _ruin_recreate(inst: Instance, ann, start: list[list[int]], limit: float, max_iter: int | None,
                    t0: float, kw: dict) -> Plan:
-    """Distance plans: SISR ruin-and-recreate annealing (sisr.py), then the move annealer for the
-    last POLISH share of the budget; re-scored by the evaluator."""
+    """Distance plans: the move annealer for the first WARM share of the budget (a locally tidy
+    start), SISR ruin-and-recreate annealing from its best (sisr.py), then a cold polish by the
+    move annealer for the last POLISH share; re-scored by the evaluator."""
     from groundstation.planner.sisr import RuinRecreate
     rr = RuinRecreate(inst, seed=kw["seed"])
-    ann.t0_scale = 0.02                      # the polish is a near-greedy descent
     if max_iter is None:
-        res = rr.run(start, time_limit=limit * (1.0 - POLISH))
+        warm = ann.run(start, time_limit=limit * WARM, restarts=0)
+        res = rr.run(warm.routes, time_limit=limit * (1.0 - WARM - POLISH))
+        ann.t0_scale = 0.02                      # the polish is a near-greedy descent
         pol = ann.run(res.routes, time_limit=limit * POLISH, restarts=0)
     else:
-        res = rr.run(start, time_limit=None, max_iter=max(1, max_iter // SISR_MOVES))
+        warm = ann.run(start, time_limit=None, max_iter=max(1, int(max_iter * WARM)), restarts=0)
+        res = rr.run(warm.routes, time_limit=None, max_iter=max(1, max_iter // SISR_MOVES))
+        ann.t0_scale = 0.02
         pol = ann.run(res.routes, time_limit=None, max_iter=max(1, int(max_iter * POLISH)), restarts=0)
-    its = res.iterations + pol.iterations
-    best_at = res.best_at if pol.best_at == 0 else res.iterations + pol.best_at
+    its = [warm.iterations, res.iterations, pol.iterations]
+    if pol.best_at:                              # the step that found the returned plan
+        best_at = its[0] + its[1] + pol.best_at
+    else:
+        best_at = its[0] + res.best_at if res.best_at else warm.best_at
     return evaluate(inst, pol.routes, pol.waits, solver="sa", runtime_s=time.perf_counter() - t0,
-                    iterations=its, best_at=best_at, status="heuristic" if pol.key[0] == 0 else "late", **kw)
+                    iterations=sum(its), best_at=best_at, status="heuristic" if pol.key[0] == 0 else "late", **kw)
 
 
-POLISH = 0.05
+WARM, POLISH = 0.1, 0.05
 
 
 def ann_key(ann, routes: list[list[int]]) -> tuple:

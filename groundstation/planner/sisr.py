@@ -3,7 +3,7 @@
 
 Why: the single-target moves of `anneal.Annealer` cannot move a whole cluster from one UAV to
 another on clustered instances; removing a few strings of neighbouring targets from several
-routes and re-inserting them one by one (cheapest feasible place, with "blinks") can, and the
+routes and re-inserting them one by one (cheapest place, with "blinks") can, and the
 annealing acceptance keeps it a simulated annealing.
 
 Array state, O(1) insertions (Vidal et al.'s time-warp concatenation, for deadline-only windows):
@@ -40,10 +40,11 @@ ADAPT_EVERY = 50       # iterations between updates of the warp price lam
 FEASIBLE_SHARE = 0.5   # target share of visited plans without warp
 T0_REL, TF_REL = 1.0, 0.01    # temperatures, relative to the mean nearest-neighbour distance
 LANES = 4              # searches run side by side at first (see run)
-LANE_SHARE = 0.3       # share of the budget they share before the best goes on alone
+LANE_SHARE = 0.7       # share of the budget they share before the best goes on alone
+WINNERS = 0.1          # every such share of the budget the worst lane restarts as the best
 
 
-@dataclass
+@dataclass(frozen=True)
 class Result:
     routes: list[list[int]]
     distance: float
@@ -53,7 +54,7 @@ class Result:
 
 
 class RuinRecreate:
-    """Anytime SISR search over feasible plans, minimizing total flight distance."""
+    """Anytime SISR search minimizing total flight distance, every deadline hard at the end."""
 
     def __init__(self, inst: Instance, seed: int = 0):
         self.inst = inst
@@ -303,8 +304,9 @@ class RuinRecreate:
     def run(self, routes: list[list[int]], time_limit: float | None = 5.0, max_iter: int | None = None,
             lanes: int | None = None, clock: Callable[[], float] = time.perf_counter) -> Result:
         """Anneal from `routes`; stops at `time_limit` s or after `max_iter` steps in all. For the
-        first LANE_SHARE of the budget `lanes` searches (seeded apart) take turns, then the one
-        with the best plan so far goes on alone: restarts that keep the luckiest start. The best
+        first LANE_SHARE of the budget `lanes` searches (seeded apart) take turns, and every
+        WINNERS share of it the lane with the worst best plan restarts from the state of the lane
+        with the best one ("go with the winners"); then the best lane goes on alone. The best
         plan without warp (every deadline met) is returned, else the least-warped one."""
         self._start(routes)
         if self.n < 2 and self.Wt == 0.0:
@@ -313,7 +315,7 @@ class RuinRecreate:
         pool = [self] + [self.fork(int(self.rng.integers(1 << 31))) for _ in range(max(1, lanes) - 1)]
         t0, tf = T0_REL * self.scale, TF_REL * self.scale
         start = clock()
-        it = 0
+        it, next_cull = 0, WINNERS
         while True:
             if max_iter is not None:
                 if it >= max_iter:
@@ -325,6 +327,10 @@ class RuinRecreate:
                     break
             if len(pool) > 1 and frac >= LANE_SHARE:
                 pool = [min(pool, key=lambda x: x.best_key)]
+            elif len(pool) > 1 and WINNERS and frac >= next_cull:
+                next_cull += WINNERS
+                pool.sort(key=lambda x: x.best_key)      # the worst lane restarts from the best's
+                pool[-1] = pool[0].fork(int(self.rng.integers(1 << 31)))   # current state
             temp = t0 * (tf / t0) ** frac
             for lane in pool:
                 it += 1
