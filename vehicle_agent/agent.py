@@ -86,8 +86,9 @@ class VehicleAgent:
         self._wake_r, self._wake_w = socket.socketpair()
         self._wake_r.setblocking(False)
         self._wake_w.setblocking(False)
-        if getattr(bus, "on_mail", None) is None:
-            bus.on_mail = self._mail
+        if getattr(bus, "on_mail", None) in (None, _wake_agents):     # agents sharing one Bus: all of them
+            bus._agent_wakers = getattr(bus, "_agent_wakers", ()) + (self._mail,)
+            bus.on_mail = _wake_agents
         self._saw_takeoff = False              # watched the mission start (else: joined it late)
         self._past_takeoff: float | None = None
         self._started_wall = wall()
@@ -151,6 +152,8 @@ class VehicleAgent:
         for s in self._subs:
             s.close()
         self.conn.close()
+        if hasattr(self.bus, "_agent_wakers"):
+            self.bus._agent_wakers = tuple(w for w in self.bus._agent_wakers if w != self._mail)
         self._wake_r.close()
         self._wake_w.close()
 
@@ -182,15 +185,15 @@ class VehicleAgent:
         return self.conn.receive(0.0)
 
     def step(self, wait: float | None = None) -> None:
-        wall = self.wall()
         wait = self.poll_wait if wait is None else wait
-        for m in self.link.poll(wall) + self.client.poll(wall):
-            self.conn.send(m)
         for msg in self._wait(wait):
             self.link.handle(msg, self.wall())
             for m in self.client.handle(msg, self.wall()):
                 self.conn.send(m)
             self._telemetry(msg)
+        wall = self.wall()                   # timers after what arrived: a late step never resends
+        for m in self.link.poll(wall) + self.client.poll(wall):     # what an answer already waiting for
+            self.conn.send(m)
         for ev in self.link.pop_events():
             if (ev.peer.sysid, ev.peer.compid) == self.autopilot:
                 self.link_ok = type(ev).__name__ != "PeerLost"
@@ -515,6 +518,12 @@ class VehicleAgent:
                 self.bus.publish(key, claims, droppable=True)
         except Exception as e:
             log.debug("agent %s: publish failed: %s", self.uav, e)
+
+
+def _wake_agents(bus: Any) -> None:
+    """Bus.on_mail of a Bus the agents were given (no AgentPool took it over): wake every agent on it."""
+    for wake in getattr(bus, "_agent_wakers", ()):
+        wake(bus)
 
 
 def start_agent(profile: predict.UavProfile, mavlink_address: str, bus: Bus, **kw) -> VehicleAgent:
