@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import difflib
 import json
+import math
 import re
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -174,6 +175,13 @@ def _input_runs(u: int, batches: list[Any], res: CheckResult) -> tuple[list[list
     return runs, True
 
 
+def _unbig(x: float) -> float:
+    """A forecast's +-1e300 back to the infinity it stands for (record_fsm.BIG)."""
+    from swarmlink.record_fsm import BIG
+
+    return math.copysign(math.inf, x) if abs(x) >= BIG else x
+
+
 def _referenced(msg: dict, index: dict) -> Any:
     """The recorded bus message an input record points at (its type and identifying fields)."""
     from swarmlink.record_fsm import IDENTITY
@@ -231,7 +239,7 @@ def _exact(u: int, batches: list[Any], transitions: list[Any], index: dict, res:
                 if m.kind == "poll":
                     out = fsm.poll(m.now)
                 else:
-                    ev = {"forecast": lambda: Forecast(m.ends), "inserted": lambda: WorkInserted(m.req_id, m.ok),
+                    ev = {"forecast": lambda: Forecast(tuple((t, _unbig(e), d) for t, e, d in m.ends)), "inserted": lambda: WorkInserted(m.req_id, m.ok),
                           "finished": lambda: WorkFinished(m.target), "ref": lambda: _referenced(m.msg, index),
                           "bus": lambda: bus_messages.decode(json.dumps(m.msg))}.get(m.kind)
                     if ev is None:

@@ -103,7 +103,7 @@ class FsmInputs:
 
 INPUT_TYPES = (FsmInputs,)
 _UNHEARD = object()    # a peer not heard before
-_BIG = 1e300          # stands for +-inf in a forecast (JSON has no infinity; the order is kept)
+BIG = 1e300           # stands for +-inf in a forecast (JSON has no infinity; the check maps it back)
 
 
 def wire(msg: Any) -> dict:
@@ -131,7 +131,7 @@ def compact(msg: Any) -> dict:
 
 
 def _finite(x: float) -> float:
-    return x if math.isfinite(x) else math.copysign(_BIG, x) if not math.isnan(x) else _BIG
+    return x if math.isfinite(x) else math.copysign(BIG, x) if not math.isnan(x) else BIG
 
 
 _SKIP = frozenset({"estimator", "handle", "poll", "cfg", "_out", "_peers", "forecast", "_watch"})

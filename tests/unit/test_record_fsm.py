@@ -86,3 +86,20 @@ def test_entries_leave_out_fields_at_their_defaults():
     fsm.handle(Forecast(((5, 80.0, 0),)), 3.0)
     raw = sent[-1][1].entries[-1]
     assert set(raw) == {"type", "v", "kind", "now", "ends"}
+
+
+def test_an_infinite_forecast_is_recorded_finite_and_re_run_infinite(tmp_path):
+    from groundstation.replay_check import check
+    from swarmlink.recorder import Recorder
+
+    path = str(tmp_path / "inf.mcap")
+    rec = Recorder(path, threaded=False)
+    fsm = CollabFSM(1, [Owned(5, 1, (10.0, 0.0, 30.0), 50.0)], lambda r, now: None, Config(), boot="b")
+    FsmTap(fsm, lambda k, m: rec.zenoh(k, bus_messages.encode(m), time_ns=1), fsm_key("m", 1), wall=Clock())
+    out = fsm.handle(Forecast(((5, float("inf"), 0),)), 3.0)
+    for m in out:
+        if type(m).__name__ == "Transition":
+            rec.zenoh("swarm/m/uav/1/event", bus_messages.encode(m), time_ns=2)
+    rec.close()
+    r = check(path)
+    assert r.recorded == r.replayed == 1 and r.differences == [], r.report()
