@@ -28,6 +28,10 @@ from swarmlink.mavlink.transport import Connection, TransportError
 
 GCS_SYSID, GCS_COMPID = 255, 190
 Vec3 = tuple[float, float, float]
+MISSION_ASKS = frozenset({"MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_REQUEST_LIST", "MISSION_REQUEST_INT"})
+MISSION_ANSWERS = frozenset({"MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ITEM_INT", "MISSION_COUNT",
+                             "MISSION_ACK"})
+MAX_ITEM_TIMEOUT = 2.0     # s: the adaptive item timeout never waits longer than this
 
 
 def open_connection(address: str, sysid: int, compid: int, signing_key: bytes | None = None) -> Connection:
@@ -53,6 +57,10 @@ class VehicleLink:
         self.conn = open_connection(address, GCS_SYSID, GCS_COMPID, signing_key)
         self.link = Link(GCS_SYSID, GCS_COMPID)
         self.mission = MissionClient(self.target, GCS_SYSID, GCS_COMPID, item_timeout=item_timeout, retries=retries)
+        self._base_timeouts = (self.mission.timeout, item_timeout)
+        self.srtt: float | None = None          # smoothed mission round trip (wall s), see _rtt
+        self._asked: float | None = None        # when the last mission message went out, None: answered
+        self._resent = False
         self.commands = CommandClient(self.target, GCS_SYSID, GCS_COMPID, timeout=0.5, retries=5)
         self.machines = (self.link, self.mission, self.commands)
         self.recorder = recorder
@@ -96,6 +104,21 @@ class VehicleLink:
             self.conn.send(m)
             if self.recorder is not None:
                 self.recorder.mavlink(self.name, "tx", m)
+            if m.get_type() in MISSION_ASKS:
+                self._resent = self._asked is not None      # Karn: no sample from a re-sent question
+                self._asked = self.wall()
+
+    def _rtt(self, now: float) -> None:
+        """Mission timeouts follow the measured round trip (as TCP's RTO does): on a starved machine
+        a fixed 250 ms item timeout re-sends what is merely late, and the re-sends starve it more."""
+        asked, self._asked = self._asked, None
+        if asked is None or self._resent:
+            return
+        rtt = now - asked
+        self.srtt = rtt if self.srtt is None else 0.875 * self.srtt + 0.125 * rtt
+        first, item = self._base_timeouts
+        self.mission.item_timeout = min(MAX_ITEM_TIMEOUT, max(item, 4.0 * self.srtt))
+        self.mission.timeout = max(first, self.mission.item_timeout)
 
     def poll(self, now: float) -> None:
         for mach in self.machines:
@@ -114,6 +137,9 @@ class VehicleLink:
             now = self.wall()
             if self.recorder is not None:
                 self.recorder.mavlink(self.name, "rx", msg)
+            if self._asked is not None and msg.get_type() in MISSION_ANSWERS and \
+                    getattr(msg, "target_component", GCS_COMPID) in (GCS_COMPID, 0):
+                self._rtt(now)
             self._telemetry(msg, now)
             for mach in self.machines:
                 out = mach.handle(msg, now)
@@ -189,13 +215,15 @@ class FleetIO:
         return len(self.links)
 
     def step(self, timeout: float = 0.01) -> None:
+        """What arrived first, then the timers: a loop that ran late must not re-send what an answer
+        already waiting in a socket has made unnecessary."""
+        for key, _ in self.sel.select(timeout):
+            key.data.receive()
         now = self.wall()
         if now - self._last_poll >= self.poll_period:
             self._last_poll = now
             for vl in self.links.values():
                 vl.poll(now)
-        for key, _ in self.sel.select(timeout):
-            key.data.receive()
 
     def run_until(self, pred: Callable[[], bool], timeout: float, idle: Callable[[], None] | None = None) -> bool:
         end = self.wall() + timeout
