@@ -1,0 +1,61 @@
+"""groundstation.fleet_link.VehicleLink: mission timeouts follow the measured round trip (injected
+clock, real loopback sockets, frames packed by pymavlink), and a re-sent question gives no sample."""
+from __future__ import annotations
+
+import socket
+import time
+
+from pytest import approx
+
+from groundstation.fleet_link import GCS_COMPID, GCS_SYSID, MAX_ITEM_TIMEOUT, VehicleLink
+from swarmlink.mavlink.items import mavlink as M
+
+
+class Clock:
+    def __init__(self):
+        self.t = 100.0
+
+    def __call__(self):
+        return self.t
+
+
+def vehicle_frame(msg) -> bytes:
+    return msg.pack(M.MAVLink(None, srcSystem=1, srcComponent=1))
+
+
+def answer(vl: VehicleLink, sock: socket.socket) -> None:
+    sock.sendto(vehicle_frame(M.MAVLink_mission_request_int_message(GCS_SYSID, GCS_COMPID, 0, 0)),
+                vl.conn.conn.port.getsockname())
+    end = time.monotonic() + 5.0                 # safety net only: loopback delivery is immediate
+    while not vl.receive() and time.monotonic() < end:
+        time.sleep(0.001)
+
+
+def test_item_timeout_tracks_the_round_trip_and_ignores_resent_questions():
+    clock, sock = Clock(), socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", 0))
+    vl = VehicleLink(1, f"udpout:127.0.0.1:{sock.getsockname()[1]}", (47.0, 8.0, 500.0), wall=clock)
+    try:
+        count = M.MAVLink_mission_count_message(1, 1, 3, 0)
+        vl.send([count])
+        clock.t += 0.4                           # a slow vehicle: 0.4 s to answer
+        answer(vl, sock)
+        assert vl.srtt == approx(0.4)
+        assert vl.mission.item_timeout == approx(1.6) and vl.mission.timeout == approx(1.6)
+        vl.send([count])
+        vl.send([count])                         # re-sent: the answer may be to either copy
+        clock.t += 5.0
+        answer(vl, sock)
+        assert vl.srtt == approx(0.4)            # no sample taken
+        for _ in range(40):                      # a fast vehicle again: back down to the 0.25 s floor
+            vl.send([count])
+            clock.t += 0.01
+            answer(vl, sock)
+        assert vl.mission.item_timeout == 0.25 and vl.mission.timeout == 1.5
+        vl.send([count])
+        clock.t += 30.0
+        answer(vl, sock)
+        assert vl.mission.item_timeout <= MAX_ITEM_TIMEOUT
+    finally:
+        vl.close()
+        sock.close()
