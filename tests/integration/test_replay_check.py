@@ -94,9 +94,11 @@ def worse_offer(topic: str, data: bytes) -> bytes:
     return json.dumps(d, separators=(",", ":")).encode()
 
 
-def record_round(path: str, drop_offer_from: int | None = None, tapped: bool = False, claims_every: float = 10.0) -> None:
+def record_round(path: str, drop_offer_from: int | None = None, tapped: bool = False, claims_every: float = 10.0,
+                 rebuild_at: float | None = None) -> None:
     """Three FSMs over an in-memory 'bus' (every message delivered to every FSM, and recorded);
-    tapped: each FSM's inputs recorded as the vehicle agent records them."""
+    tapped: each FSM's inputs recorded as the vehicle agent records them; rebuild_at: then UAV 1's
+    FSM is rebuilt from what it owns (as an agent does on a re-planned mission or a restart)."""
     rec = Recorder(path, threaded=False)
     rec.write_run_info(scenario="chk", vehicles=3, targets=2, scenario_toml=SCENARIO, extra={"collab": True})
     quotes = {2: Quote(finish=60.0, detour=5.0), 3: Quote(finish=70.0, detour=9.0)}
@@ -106,10 +108,12 @@ def record_round(path: str, drop_offer_from: int | None = None, tapped: bool = F
         fsms[u] = CollabFSM(u, [], lambda r, now, u=u: quotes[u], Config(), boot=f"b{u}")
     queue: list = []
     clock = [0.0]
-    if tapped:
-        for u, f in fsms.items():
+    def tap(u: int, f: CollabFSM) -> None:
+        if tapped:
             FsmTap(f, lambda k, m: rec.zenoh(k, bus_messages.encode(m), time_ns=T0 + int(clock[0] * 1e9)),
                    fsm_key("chk", u), wall=lambda: clock[0])
+    for u, f in fsms.items():
+        tap(u, f)
 
     def publish(out: list, now: float, u: int) -> None:
         for a in out:
@@ -152,6 +156,10 @@ def record_round(path: str, drop_offer_from: int | None = None, tapped: bool = F
             claims(t)
         if abs(t - 25.0) < 1e-9:
             publish(fsms[2].handle(WorkFinished(2), t), t, 2)
+        if rebuild_at is not None and abs(t - rebuild_at) < 1e-9:
+            fsms[1] = CollabFSM(1, list(fsms[1].owned.values()), lambda r, now: None, Config(), boot="b1again")
+            tap(1, fsms[1])
+            publish(fsms[1].handle(Forecast(((1, 250.0, 0),)), t), t, 1)   # late for target 1: asks again
     rec.close()
 
 
@@ -248,3 +256,14 @@ def test_garbage_in_an_input_record_is_a_note_not_a_traceback(tmp_path, capsys):
     assert main(["replay", bad, "--check"]) in (0, 4)
     out = capsys.readouterr().out
     assert "UAV 1: bad FSM input record" in out and "Traceback" not in out
+
+
+def test_exact_check_follows_an_fsm_rebuilt_mid_run(tmp_path):
+    path = str(tmp_path / "rebuilt.mcap")
+    record_round(path, tapped=True, rebuild_at=22.0)
+    r = check(path)
+    assert r.agents == 3 and r.recorded == r.replayed and r.differences == [] and r.notes == [], r.report()
+    from swarmlink.record_reader import read
+    seen = []
+    read(path, lambda ch, m: seen.append(m.data) if ch.topic == "swarm/chk/uav/1/event" else None)
+    assert any(b'"req_id":"1.b1again.' in d for d in seen)          # the rebuilt FSM decided too
