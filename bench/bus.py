@@ -20,6 +20,8 @@
    requests/awards/done + their own inbox for offers, declines and acks), "collab/**" = every agent
    hears every offer (N^2 decodes per round). procs 0: all N agents in one Python process (one
    GIL); procs P: agent 1 here, the helpers spread over P child processes. 2 cores here, shared.
+   cpu/round (procs 0): median CPU time the whole process spent from request to acknowledgement,
+   every thread included (Zenoh's too): what the round costs, whatever the machine's load.
    Above 50 agents only the requester subscribes to peers' claims (see bench_rounds).
 
 Usage: .venv/bin/python bench/bus.py [--seconds 5] [--rounds 30] [--agents 5,50,250] [--window 1.0]
@@ -327,7 +329,7 @@ def bench_rounds(n_agents: int, rounds: int, window: float, addressed: bool, pro
               on_award=lambda t, now: awards.setdefault(t, now), on_ack=on_ack, helper_claims=helper_claims,
               shared=shared)
     to_award, to_ack, offers = [], [], []
-    failed, t0s = 0, {}
+    failed, t0s, cpu = 0, {}, []
     try:
         probing = threading.Event()
 
@@ -353,6 +355,7 @@ def bench_rounds(n_agents: int, rounds: int, window: float, addressed: bool, pro
             target = 1000 + r
             done.clear()
             t0s[target] = t0 = time.monotonic()
+            c0 = time.process_time()
             with g.locks[1]:
                 out = g.fsms[1].handle(Forecast(((target, 2e9, 0),)), t0)
             g.run_out(1, out)
@@ -363,6 +366,7 @@ def bench_rounds(n_agents: int, rounds: int, window: float, addressed: bool, pro
                 time.sleep(2.0)            # let the failed round's retries die out
                 continue
             offers.append(len(g.fsms[1]._offers))
+            cpu.append(time.process_time() - c0)
             while g.fsms[1].state.value != "normal" and time.monotonic() - t0 < 10:   # the round's last message
                 time.sleep(0.001)
             time.sleep(0.05)
@@ -382,7 +386,8 @@ def bench_rounds(n_agents: int, rounds: int, window: float, addressed: bool, pro
             to_award.append(awards.get(t, acks[t]) - t0)
     return {"agents": n_agents, "addressed": addressed, "procs": procs, "rounds": len(to_ack), "failed": failed,
             "offers": statistics.mean(offers or [0]), "award_p50": pct(to_award, 50), "award_p99": pct(to_award, 99),
-            "ack_p50": pct(to_ack, 50), "ack_p99": pct(to_ack, 99), "window": window}
+            "ack_p50": pct(to_ack, 50), "ack_p99": pct(to_ack, 99), "window": window,
+            "cpu": statistics.median(cpu) if cpu and not procs else float("nan")}
 
 
 def main() -> int:
@@ -425,7 +430,7 @@ def main() -> int:
           "in one Python process, else agent 1 alone and the helpers in that many processes; sessions: one "
           "per agent, or one per process shared through SharedInboxes as swarm run does)")
     print(f"{'subscriptions':<15}{'agents':>7}{'procs':>6}{'sessions':>9}{'rounds':>7}{'offers':>7}{'req->award p50':>16}"
-          f"{'p99':>8}{'req->ack p50':>14}{'p99':>8}   (ms)")
+          f"{'p99':>8}{'req->ack p50':>14}{'p99':>8}{'cpu/round':>11}   (ms)")
     res["rounds"] = []
     sizes = [int(x) for x in a.agents.split(",")]
     procs = [int(x) for x in a.procs.split(",")]
@@ -451,7 +456,7 @@ def main() -> int:
             continue
         print(f"{head}{str(r['rounds']) + '/' + str(r['rounds'] + r['failed']):>7}{r['offers']:>7.0f}"
               f"{1e3 * r['award_p50']:>16.2f}{1e3 * r['award_p99']:>8.2f}"
-              f"{1e3 * r['ack_p50']:>14.2f}{1e3 * r['ack_p99']:>8.2f}", flush=True)
+              f"{1e3 * r['ack_p50']:>14.2f}{1e3 * r['ack_p99']:>8.2f}{1e3 * r.get('cpu', float('nan')):>11.1f}", flush=True)
     if a.json:
         print(json.dumps(res))
     return 0
