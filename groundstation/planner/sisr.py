@@ -40,8 +40,8 @@ ADAPT_EVERY = 50       # iterations between updates of the warp price lam
 FEASIBLE_SHARE = 0.5   # target share of visited plans without warp
 T0_REL, TF_REL = 1.0, 0.01    # temperatures, relative to the mean nearest-neighbour distance
 LANES = 4              # searches run side by side at first (see run)
-LANE_SHARE = 0.7       # share of the budget they share before the best goes on alone
-WINNERS = 0.1          # every such share of the budget the worst lane restarts as the best
+LANE_SHARE = 0.3       # share of the budget they share before the best goes on alone
+WINNERS = 0.0          # if > 0: every such share of the budget the worst lane restarts as the best
 
 
 @dataclass(frozen=True)
@@ -304,9 +304,9 @@ class RuinRecreate:
     def run(self, routes: list[list[int]], time_limit: float | None = 5.0, max_iter: int | None = None,
             lanes: int | None = None, clock: Callable[[], float] = time.perf_counter) -> Result:
         """Anneal from `routes`; stops at `time_limit` s or after `max_iter` steps in all. For the
-        first LANE_SHARE of the budget `lanes` searches (seeded apart) take turns, and every
-        WINNERS share of it the lane with the worst best plan restarts from the state of the lane
-        with the best one ("go with the winners"); then the best lane goes on alone. The best
+        first LANE_SHARE of the budget `lanes` searches (seeded apart) take turns (with WINNERS
+        > 0, every WINNERS share of it the lane with the worst best plan restarts from the state of
+        the lane with the best one, "go with the winners"); then the best lane goes on alone. The best
         plan without warp (every deadline met) is returned, else the least-warped one."""
         self._start(routes)
         if self.n < 2 and self.Wt == 0.0:
