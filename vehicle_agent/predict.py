@@ -137,11 +137,16 @@ def best_insertion(p: UavProfile, s: MissionSchedule, pr: Progress, position: Ve
                    deadline: float, margin: float = 0.0) -> Insertion | None:
     """Where the work fits without breaking any of the UAV's own deadlines (its slack), earliest finish.
     `margin` (<= 0) tightens every deadline, the agent's risk margin, so helping never puts it at risk."""
-    base = forecast(p, s, pr)
-    vis = coming(s, pr.seq)                      # forecast's order
+    vis = coming(s, pr.seq)
+    work = p.work(activities) + p.handover_time
+    # cannot make it even flying straight from the nearest start: decline before forecasting (most
+    # peers that hear a request are too far; a straight leg is never longer than the real flight)
+    reach = min(math.dist(a, position) for a in [pr.position] + [v.position for v in vis])
+    if pr.now + leg_time(reach, p.cruise_speed, p.max_accel) + work > deadline + margin:
+        return None
+    base = forecast(p, s, pr)                    # in vis order
     if any(end > v.meta.deadline + margin for (_, end, _), v in zip(base, vis)):
         return None                              # already late itself: no slack to give
-    work = p.work(activities) + p.handover_time
     holding = pr.hold_since is not None and vis and pr.seq == vis[0].waypoint_seq
     base_end = base[-1][1] if base else pr.now
     # after the inserted work the route is unchanged from vis[i] on: with rest-to-rest legs its times
