@@ -6,9 +6,11 @@
 
 Phases, each over all vehicles at once (one selector loop, groundstation.fleet_link):
 connect (first HEARTBEAT of each), upload and verify by download, pipelined per vehicle
-(groundstation.fleet_prepare) -> GUIDED, arm, take off to the start altitude together -> AUTO together: that instant is mission time 0,
-published with the plan on the bus for the agents -> monitor until every target is done or the
-mission cannot finish (sim-time horizon, or no vehicle left).
+(groundstation.fleet_prepare) -> GUIDED, arm, take off to the start altitude together (the plan
+goes on the bus once all are off the ground: the agents read their missions while the vehicles
+climb) -> AUTO together: that instant is mission time 0, published with the plan again ->
+monitor until every target is done or the mission cannot finish (sim-time horizon, or no
+vehicle left).
 
 While flying: mission progress comes from MISSION_ITEM_REACHED / MISSION_CURRENT against each
 vehicle's decoded mission (groundstation.fleet_track; re-downloaded whenever it changed on the
@@ -169,7 +171,7 @@ class Fleet(MissionEdits):
         if self.state == "flying" and now - self._plan_sent >= PLAN_REPEAT and self._plan_repeats < 10 \
                 and self.bus is not None and any(not v.agent_state for v in self.alive()):
             self._plan_repeats += 1            # an agent not heard yet may have missed it (puts are not kept);
-            self.publish_plan()                # each copy makes every agent re-read its mission: a few only
+            self.publish_plan()                # (an agent re-reads its mission only if its copy is stale)
         if now - self._last_status >= self.opt.status_period:
             self._last_status = now
             if self.ops is not None:
@@ -224,6 +226,7 @@ class Fleet(MissionEdits):
         self._pump(lambda: all(v.link.armed and v.link.altitude > 1.0 for v in self.vehicles.values()),
                    climb / self.opt.speed + 30, "waiting for every vehicle to leave the ground")
         self._mark("flying")
+        self.publish_plan()                  # the agents read their missions while the vehicles climb
         self._pump(lambda: all(v.link.altitude >= alt[v.uav] - 0.3 for v in self.vehicles.values()),
                    climb / self.opt.speed + 30, "waiting for every vehicle to reach its start altitude")
 

@@ -116,7 +116,7 @@ class Embedded:
                 conn = RecordedConnection(conn, self.recorder, f"agent{u.id}")
             bus = self.shared.bus(f"agent-{u.id}")
             a = VehicleAgent(profile(self.scenario, u.id), conn, bus, collab=self.collab,
-                             config=self.agent_config or Config())
+                             config=self.agent_config or Config(), wait_for_plan=True)
             self.agents[u.id] = a if pooled else a.start()
         if pooled:
             from vehicle_agent.pool import AgentPool

@@ -50,9 +50,12 @@ class VehicleAgent:
                  collab: bool = True, config: Config | None = None, mission_start: float | None = None,
                  autopilot_compid: int = 1, publish_period: float = 0.5, poll_wait: float = 0.005,
                  uav: int | None = None, mission: str | None = None, pessimism: float = 1.0,
-                 wall=time.monotonic):
+                 wall=time.monotonic, wait_for_plan: bool = False):
         """profile None: wait for the ground station's plan message to carry the scenario
-        (`plan["scenario"]`, the scenario file as a dict); then `uav` and `mission` are required."""
+        (`plan["scenario"]`, the scenario file as a dict); then `uav` and `mission` are required.
+        wait_for_plan: read the autopilot's mission only once the ground station's plan message came
+        (`swarm run` publishes it while the vehicles climb, before the mission starts): 250 agents
+        reading missions while the ground station uploads them doubled the start-up's traffic."""
         if profile is None and (uav is None or mission is None):
             raise ValueError("without a profile, give uav= and mission=")
         self.p, self.bus, self.wall = profile, bus, wall
@@ -111,6 +114,7 @@ class VehicleAgent:
         self._op_edit = None
         self._want_download = True
         self._next_download = 0.0
+        self._plan_heard = not wait_for_plan
         self._last_pub = -1e9
         self._last_pub_wall = 0.0
         self._last_forecast = -1e9
@@ -267,7 +271,7 @@ class VehicleAgent:
             op, kind, edit, self._op, self._op_edit = self._op, self._op_kind, self._op_edit, None, None
             self._op_done(op, kind, edit)
             return
-        if self._want_download and self.wall() >= self._next_download:
+        if self._want_download and self.wall() >= self._next_download and self._plan_heard:
             self._want_download = False
             self._op, self._op_kind = self.client.download(), "download"
             return
@@ -472,6 +476,7 @@ class VehicleAgent:
                 except ProfileError as e:
                     self.errors += 1
                     log.warning("agent %s: %s", self.uav, e)
+            self._plan_heard = True
             if self._unadopted is not None and self.seq >= 0:
                 self._adopt(self._unadopted)
             # re-read only a copy that may be stale: at x20 a needless download at mission start held
