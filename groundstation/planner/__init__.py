@@ -91,11 +91,12 @@ def _ruin_recreate(inst: Instance, ann, start: list[list[int]], limit: float, ma
     move annealer for the last POLISH share; re-scored by the evaluator."""
     from groundstation.planner.sisr import RuinRecreate
     rr = RuinRecreate(inst, seed=kw["seed"])
-    if max_iter is None:
-        warm = ann.run(start, time_limit=limit * WARM, restarts=0)
-        res = rr.run(warm.routes, time_limit=limit * (1.0 - WARM - POLISH))
+    if max_iter is None:                         # each phase ends at its share of the whole budget
+        left = lambda share: max(0.01, t0 + limit * share - time.perf_counter())  # noqa: E731
+        warm = ann.run(start, time_limit=left(WARM), restarts=0)
+        res = rr.run(warm.routes, time_limit=left(1.0 - POLISH))
         ann.t0_scale = 0.02                      # the polish is a near-greedy descent
-        pol = ann.run(res.routes, time_limit=limit * POLISH, restarts=0)
+        pol = ann.run(res.routes, time_limit=left(1.0), restarts=0)
     else:
         warm = ann.run(start, time_limit=None, max_iter=max(1, int(max_iter * WARM)), restarts=0)
         res = rr.run(warm.routes, time_limit=None, max_iter=max(1, max_iter // SISR_MOVES))
