@@ -15,7 +15,9 @@ Their inboxes go through vehicle_agent.pool.SharedInboxes (one subscriber per ke
 six per agent: Zenoh scans every local subscriber on every put, so 1500 of them made each put in
 the process cost ~0.3 ms). Past POOL_ABOVE agents they are stepped by one thread
 (vehicle_agent.pool.AgentPool, asleep on their sockets) instead of one busy thread each, which
-would starve the two cores.
+would starve the two cores, and they read their missions only once the plan is published (while the
+vehicles climb), not during the uploads; a few agents read theirs as soon as it is verified, so at
+x20 their flight-model warm-up is over before the mission starts.
 Every agent's MAVLink link is recorded too (link name "agent<uav>").
 """
 from __future__ import annotations
@@ -116,7 +118,7 @@ class Embedded:
                 conn = RecordedConnection(conn, self.recorder, f"agent{u.id}")
             bus = self.shared.bus(f"agent-{u.id}")
             a = VehicleAgent(profile(self.scenario, u.id), conn, bus, collab=self.collab,
-                             config=self.agent_config or Config(), wait_for_plan=True)
+                             config=self.agent_config or Config(), wait_for_plan=pooled)
             self.agents[u.id] = a if pooled else a.start()
         if pooled:
             from vehicle_agent.pool import AgentPool
