@@ -11,10 +11,12 @@ checked with 1.10.2) refuses a session that fails TLS (no client certificate, an
 or the user/password handshake (unknown user, wrong password), and its access control (default deny,
 ingress "put" checked per key expression; every identity may subscribe to swarm/** and receive):
   gcs        swarm/*/gcs/**                              (plans, commands, status, replies)
+             swarm/*/uav/0/**, swarm/*/collab/request/0.$*, swarm/*/collab/award/0.$*
+                                                         (it offers added targets to the swarm as UAV 0)
   operator   swarm/*/gcs/command/**
   uav-<k>    swarm/*/uav/<k>/**, swarm/*/collab/to/*/*/*/<k> (its offers and acks),
              swarm/*/collab/request/<k>.$*, swarm/*/collab/award/<k>.$* (request ids start "<k>."),
-             swarm/*/collab/done/**   <- not attributable: that key carries no UAV id (see README)
+             swarm/*/collab/done/<k>.$* (its done/skipped reports: the key names the publisher)
   observer   nothing
 A subject matches on user name AND certificate common name, so a stolen password alone is not enough.
 Why a directory of files: Zenoh reads certificates and the password dictionary from paths.
@@ -166,7 +168,8 @@ def access_control(uavs: Iterable[int]) -> dict:
     subjects = [{"id": n, "usernames": [n], "cert_common_names": [n]} for n in FIXED]
     rules = [rule("listen", ["swarm/**"], messages=("declare_subscriber",)),
              rule("receive", ["swarm/**"], messages=("put", "delete"), flows=("egress",)),
-             rule("gcs", ["swarm/*/gcs/**"]),
+             rule("gcs", ["swarm/*/gcs/**", "swarm/*/uav/0/**", "swarm/*/collab/request/0.$*",
+                          "swarm/*/collab/award/0.$*"]),
              rule("operator", ["swarm/*/gcs/command/**"])]
     policies = [{"rules": ["listen", "receive"], "subjects": [*FIXED]},
                 {"rules": ["gcs"], "subjects": ["gcs"]},
@@ -176,7 +179,7 @@ def access_control(uavs: Iterable[int]) -> dict:
         subjects.append({"id": n, "usernames": [n], "cert_common_names": [n]})
         rules.append(rule(n, [f"swarm/*/uav/{u}/**", f"swarm/*/collab/to/*/*/*/{u}",
                               f"swarm/*/collab/request/{u}.$*", f"swarm/*/collab/award/{u}.$*",
-                              "swarm/*/collab/done/**"]))
+                              f"swarm/*/collab/done/{u}.$*"]))
         policies.append({"rules": ["listen", "receive", n], "subjects": [n]})
     return {"enabled": True, "default_permission": "deny", "rules": rules, "subjects": subjects,
             "policies": policies}

@@ -117,22 +117,50 @@ def test_agent_publishes_only_as_its_own_uav(secure):
     req_own = bus_keys.collab(MISSION, "request", "1.abc.1")
     req_other = bus_keys.collab(MISSION, "request", "2.abc.1")
     offer_other = bus_keys.collab_to(MISSION, 1, "offer", "1.abc.1", 2)       # an offer "from UAV 2"
+    done_own, done_other = bus_keys.collab_done(MISSION, 1, 5), bus_keys.collab_done(MISSION, 2, 5)
     from swarmlink.collab_messages import HelpRequest
     msg = HelpRequest(req_id="2.abc.1", requester=2, target=5, activities=3, position=(0.0, 0.0, 30.0),
                       deadline=100.0, epoch=1)
     bus = Bus(open_client(d, "uav-1", ep), name="uav-1")
     try:
         time.sleep(0.3)
-        for k in (req_other, offer_other, req_own):
+        for k in (req_other, offer_other, done_other, req_own, done_own):
             bus.publish(k, msg)
         got = []
         end = time.monotonic() + 1.0
-        while time.monotonic() < end and req_own not in got:
+        while time.monotonic() < end and not {req_own, done_own} <= set(got):
             try:
                 got.append(q.get(timeout=0.1)[0])
             except queue.Empty:
                 pass
-        assert req_own in got and req_other not in got and offer_other not in got, got
+        assert req_own in got and done_own in got, got
+        assert req_other not in got and offer_other not in got and done_other not in got, got
+    finally:
+        bus.close()
+
+
+def test_ground_station_offers_as_requester_zero_only(secure):
+    """`swarm target add` offers a target to the swarm as UAV 0: the gcs identity may request and award
+    under id 0 and publish uav/0/**, but not as a UAV of the fleet."""
+    d, ep, _, q = secure
+    from swarmlink.collab_messages import HelpRequest
+    msg = HelpRequest(req_id="0.gcs.1", requester=0, target=9, activities=3, position=(0.0, 0.0, 30.0),
+                      deadline=100.0, epoch=1)
+    req0, award0 = bus_keys.collab(MISSION, "request", "0.gcs.1"), bus_keys.collab(MISSION, "award", "0.gcs.1")
+    forged = [bus_keys.collab(MISSION, "request", "1.gcs.1"), bus_keys.uav_state(MISSION, 1)]
+    bus = Bus(open_client(d, "gcs", ep), name="gcs")
+    try:
+        time.sleep(0.3)
+        for k in (*forged, req0, award0):
+            bus.publish(k, msg)
+        got = []
+        end = time.monotonic() + 1.0
+        while time.monotonic() < end and not {req0, award0} <= set(got):
+            try:
+                got.append(q.get(timeout=0.1)[0])
+            except queue.Empty:
+                pass
+        assert req0 in got and award0 in got and not set(forged) & set(got), got
     finally:
         bus.close()
 
