@@ -72,7 +72,8 @@ def run(args: argparse.Namespace) -> int:
     budget = args.time_limit if args.time_limit is not None else default_budget(len(sc.targets), args.solver)
     print(f"swarm plan: {sc.mission.name}: {len(sc.targets)} targets, {len(sc.uavs)} UAVs, "
           f"{len(sc.obstacles)} obstacles; solver {args.solver}, objective {args.objective}"
-          + ("" if args.solver == "list" else f", budget {budget:g} s"), file=sys.stderr)
+          + ("" if args.solver == "list" else f", budget {args.max_iter} moves" if args.max_iter is not None and args.solver == "sa"
+             else f", budget {budget:g} s"), file=sys.stderr)
     try:
         p = plan(sc, objective=args.objective, solver=args.solver, seed=args.seed, time_limit=args.time_limit,
                  alpha=args.alpha, beta=DEFAULT_BETA if args.beta is None else args.beta,
