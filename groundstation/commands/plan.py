@@ -70,10 +70,11 @@ def run(args: argparse.Namespace) -> int:
     if args.time_limit is not None and args.time_limit <= 0:
         raise CliError(f"--time-limit must be positive, got {args.time_limit}", 2)
     budget = args.time_limit if args.time_limit is not None else default_budget(len(sc.targets), args.solver)
+    budget_text = ("" if args.solver == "list" else f", budget {args.max_iter} moves"
+                   if args.max_iter is not None and args.solver == "sa" else f", budget {budget:g} s")
     print(f"swarm plan: {sc.mission.name}: {len(sc.targets)} targets, {len(sc.uavs)} UAVs, "
-          f"{len(sc.obstacles)} obstacles; solver {args.solver}, objective {args.objective}"
-          + ("" if args.solver == "list" else f", budget {args.max_iter} moves" if args.max_iter is not None and args.solver == "sa"
-             else f", budget {budget:g} s"), file=sys.stderr)
+          f"{len(sc.obstacles)} obstacles; solver {args.solver}, objective {args.objective}{budget_text}",
+          file=sys.stderr)
     try:
         p = plan(sc, objective=args.objective, solver=args.solver, seed=args.seed, time_limit=args.time_limit,
                  alpha=args.alpha, beta=DEFAULT_BETA if args.beta is None else args.beta,
