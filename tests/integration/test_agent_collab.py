@@ -25,65 +25,15 @@ from swarmlink.mavlink.items import mavlink as M
 from vehicle_agent.agent import AgentPool, VehicleAgent
 from vehicle_agent.collab_fsm import Config
 from vehicle_agent.predict import UavProfile
+from scenario_files import toml
 
 # UAV 1 does targets 1 then 2; held 50 s at target 1, it cannot make target 2's deadline alone.
 # UAV 2 finishes target 3 early and has the slack to fly to target 2 in time; UAV 3 is far away.
-SCENARIO = """
-[mission]
-name = "collab-it"
-origin = { lat = 47.397742, lon = 8.545594, alt = 488.0 }
-end = "loiter"
-handover_time = 2.0
-
-[[uav_type]]
-name = "quad"
-cruise_speed = 10.0
-max_accel = 2.5
-detect = 3.0
-handle = 4.0
-assess = 3.0
-
-[[uav]]
-id = 1
-type = "quad"
-start = [0.0, 0.0, 30.0]
-
-[[uav]]
-id = 2
-type = "quad"
-start = [150.0, 150.0, 30.0]
-
-[[uav]]
-id = 3
-type = "quad"
-start = [400.0, 0.0, 30.0]
-
-[[target]]
-id = 1
-position = [60.0, 0.0, 30.0]
-deadline = 150.0
-
-[[target]]
-id = 2
-position = [60.0, 120.0, 30.0]
-deadline = 80.0
-
-[[target]]
-id = 3
-position = [150.0, 90.0, 30.0]
-deadline = 100.0
-
-[[target]]
-id = 4
-position = [400.0, 60.0, 30.0]
-deadline = 100.0
-
-[[disturbance]]
-uav = 1
-at = 12.0
-kind = "hold"
-duration = 50.0
-"""
+SCENARIO = toml("collab-it", end="loiter", handover_time=2.0,
+                uavs={1: (0, 0, 30), 2: (150, 150, 30), 3: (400, 0, 30)},
+                targets={1: ((60, 0, 30), 150.0), 2: ((60, 120, 30), 80.0), 3: ((150, 90, 30), 100.0),
+                         4: ((400, 60, 30), 100.0)},
+                disturbances=[{"uav": 1, "at": 12.0, "kind": "hold", "duration": 50.0}])
 ROUTES = [[1, 2], [3], [4]]          # target ids per UAV, in order
 SPEED = 15.0                         # sim seconds per wall second
 FSM = Config()                       # defaults: ask for help once the predicted slack drops below 5 s

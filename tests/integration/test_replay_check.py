@@ -16,45 +16,10 @@ from swarmlink.record_fsm import FsmTap, fsm_key
 from swarmlink.recorder import Recorder
 from swarmlink.slackmeta import ALL_ACTIVITIES
 from vehicle_agent.collab_fsm import CollabFSM, Config, Forecast, InsertWork, Owned, Quote, WorkFinished, WorkInserted
+from scenario_files import toml
 
-SCENARIO = """
-[mission]
-name = "chk"
-origin = { lat = 47.397742, lon = 8.545594, alt = 488.0 }
-
-[[uav_type]]
-name = "q"
-cruise_speed = 10.0
-max_accel = 2.5
-detect = 3.0
-handle = 4.0
-assess = 3.0
-
-[[uav]]
-id = 1
-type = "q"
-start = [0.0, 0.0, 30.0]
-
-[[uav]]
-id = 2
-type = "q"
-start = [100.0, 0.0, 30.0]
-
-[[uav]]
-id = 3
-type = "q"
-start = [200.0, 0.0, 30.0]
-
-[[target]]
-id = 1
-position = [50.0, 50.0, 30.0]
-deadline = 200.0
-
-[[target]]
-id = 2
-position = [60.0, 120.0, 30.0]
-deadline = 80.0
-"""
+SCENARIO = toml("chk", type_name="q", uavs={1: (0, 0, 30), 2: (100, 0, 30), 3: (200, 0, 30)},
+                targets={1: ((50, 50, 30), 200.0), 2: ((60, 120, 30), 80.0)})
 T0 = 1_765_000_000_000_000_000
 
 

@@ -8,54 +8,12 @@ import sys
 
 from groundstation.replay_check import check
 from test_replay_check import copy_altered
+from scenario_files import toml
 
 # UAV 1 is held 40 s on its way to target 1: it asks for help with target 2, UAV 2 has the slack.
-SCENARIO = """
-[mission]
-name = "check-it"
-origin = { lat = 47.397742, lon = 8.545594, alt = 488.0 }
-end = "loiter"
-handover_time = 2.0
-
-[[uav_type]]
-name = "quad"
-cruise_speed = 10.0
-max_accel = 2.5
-detect = 3.0
-handle = 4.0
-assess = 3.0
-
-[[uav]]
-id = 1
-type = "quad"
-start = [0.0, 0.0, 30.0]
-
-[[uav]]
-id = 2
-type = "quad"
-start = [0.0, 100.0, 30.0]
-
-[[target]]
-id = 1
-position = [60.0, 0.0, 30.0]
-deadline = 60.0
-
-[[target]]
-id = 2
-position = [120.0, 0.0, 30.0]
-deadline = 70.0
-
-[[target]]
-id = 3
-position = [60.0, 100.0, 30.0]
-deadline = 60.0
-
-[[disturbance]]
-uav = 1
-at = 3.0
-kind = "hold"
-duration = 40.0
-"""
+SCENARIO = toml("check-it", end="loiter", handover_time=2.0, uavs={1: (0, 0, 30), 2: (0, 100, 30)},
+                targets={1: ((60, 0, 30), 60.0), 2: ((120, 0, 30), 70.0), 3: ((60, 100, 30), 60.0)},
+                disturbances=[{"uav": 1, "at": 3.0, "kind": "hold", "duration": 40.0}])
 
 
 def no_offers(topic: str, data: bytes) -> bytes:

@@ -7,45 +7,10 @@ import sys
 import time
 
 import pytest
+from scenario_files import toml
 
-SCENARIO = """
-[mission]
-name = "replay-it"
-origin = { lat = 47.397742, lon = 8.545594, alt = 488.0 }
-
-[[uav_type]]
-name = "quad"
-cruise_speed = 10.0
-max_accel = 2.5
-detect = 3.0
-handle = 4.0
-assess = 3.0
-
-[[uav]]
-id = 1
-type = "quad"
-start = [0.0, 0.0, 30.0]
-
-[[uav]]
-id = 2
-type = "quad"
-start = [150.0, 150.0, 30.0]
-
-[[target]]
-id = 1
-position = [60.0, 0.0, 30.0]
-deadline = 150.0
-
-[[target]]
-id = 2
-position = [60.0, 120.0, 30.0]
-deadline = 80.0
-
-[[target]]
-id = 3
-position = [150.0, 90.0, 30.0]
-deadline = 100.0
-"""
+SCENARIO = toml("replay-it", uavs={1: (0, 0, 30), 2: (150, 150, 30)},
+                targets={1: ((60, 0, 30), 150.0), 2: ((60, 120, 30), 80.0), 3: ((150, 90, 30), 100.0)})
 
 
 def swarm(*args, timeout=180):

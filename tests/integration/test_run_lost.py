@@ -8,60 +8,18 @@ import json
 from groundstation import scenario as sc
 from groundstation.fleet_run import RunInfo, fly
 from groundstation.replay import load
+from scenario_files import toml
 
-SCENARIO = """
-[mission]
-name = "lost-it"
-origin = { lat = 47.397742, lon = 8.545594, alt = 488.0 }
 
-[[uav_type]]
-name = "quad"
-cruise_speed = 10.0
-max_accel = 2.5
-detect = 3.0
-handle = 4.0
-assess = 3.0
+def scenario_text(**disturbance) -> str:
+    """Three UAVs, four targets; UAV 1 is disturbed 6 s into the mission."""
+    return toml("lost-it", uavs={1: (0, 0, 30), 2: (300, 0, 30), 3: (0, 300, 30)},
+                targets={1: ((40, 0, 30), 200.0), 2: ((80, 20, 30), 220.0), 3: ((300, 60, 30), 200.0),
+                         4: ((0, 360, 30), 200.0)},
+                disturbances=[{"uav": 1, "at": 6.0, **disturbance}])
 
-[[uav]]
-id = 1
-type = "quad"
-start = [0.0, 0.0, 30.0]
 
-[[uav]]
-id = 2
-type = "quad"
-start = [300.0, 0.0, 30.0]
-
-[[uav]]
-id = 3
-type = "quad"
-start = [0.0, 300.0, 30.0]
-
-[[target]]
-id = 1
-position = [40.0, 0.0, 30.0]
-deadline = 200.0
-
-[[target]]
-id = 2
-position = [80.0, 20.0, 30.0]
-deadline = 220.0
-
-[[target]]
-id = 3
-position = [300.0, 60.0, 30.0]
-deadline = 200.0
-
-[[target]]
-id = 4
-position = [0.0, 360.0, 30.0]
-deadline = 200.0
-
-[[disturbance]]
-uav = 1
-at = 6.0
-kind = "failure"
-"""
+SCENARIO = scenario_text(kind="failure")
 
 
 def test_lost_vehicle_targets_are_completed_by_the_others(tmp_path):
@@ -90,7 +48,7 @@ def _events(path, kind):
 
 
 def test_a_vehicle_back_after_its_work_was_given_away_goes_home(tmp_path):
-    text = SCENARIO.replace('kind = "failure"', 'kind = "link_loss"\nduration = 15.0')
+    text = scenario_text(kind="link_loss", duration=15.0)
     s = sc.loads(text, "linkloss.toml")
     info = RunInfo()
     mcap = str(tmp_path / "ll.mcap")

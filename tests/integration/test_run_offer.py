@@ -13,40 +13,10 @@ from groundstation import scenario as sc
 from groundstation.cli import main
 from groundstation.fleet_run import RunInfo, fly
 from swarmlink.record_reader import Recording, iter_messages
+from scenario_files import toml
 
-SCENARIO = """
-[mission]
-name = "offer-it"
-origin = { lat = 47.397742, lon = 8.545594, alt = 488.0 }
-
-[[uav_type]]
-name = "quad"
-cruise_speed = 10.0
-max_accel = 2.5
-detect = 3.0
-handle = 4.0
-assess = 3.0
-
-[[uav]]
-id = 1
-type = "quad"
-start = [0.0, 0.0, 30.0]
-
-[[uav]]
-id = 2
-type = "quad"
-start = [0.0, 1000.0, 30.0]
-
-[[target]]
-id = 1
-position = [400.0, 0.0, 30.0]
-deadline = 300.0
-
-[[target]]
-id = 2
-position = [0.0, 1100.0, 30.0]
-deadline = 300.0
-"""
+SCENARIO = toml("offer-it", uavs={1: (0, 0, 30), 2: (0, 1000, 30)},
+                targets={1: ((400, 0, 30), 300.0), 2: ((0, 1100, 30), 300.0)})
 
 
 def wait(pred, timeout=30.0):

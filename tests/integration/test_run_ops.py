@@ -13,50 +13,11 @@ from groundstation.fleet_run import RunInfo, fly
 from swarmlink.bus import Bus
 from swarmlink.bus_config import BusConfig
 from swarmlink.mavlink.items import mavlink
+from scenario_files import toml
 
-SCENARIO = """
-[mission]
-name = "ops-it"
-origin = { lat = 47.397742, lon = 8.545594, alt = 488.0 }
-
-[[uav_type]]
-name = "quad"
-cruise_speed = 10.0
-max_accel = 2.5
-detect = 3.0
-handle = 4.0
-assess = 3.0
-
-[[uav]]
-id = 1
-type = "quad"
-start = [0.0, 0.0, 30.0]
-
-[[uav]]
-id = 2
-type = "quad"
-start = [300.0, 0.0, 30.0]
-
-[[target]]
-id = 1
-position = [60.0, 0.0, 30.0]
-deadline = 150.0
-
-[[target]]
-id = 2
-position = [120.0, 40.0, 30.0]
-deadline = 200.0
-
-[[target]]
-id = 3
-position = [300.0, 80.0, 30.0]
-deadline = 150.0
-
-[[target]]
-id = 4
-position = [300.0, 160.0, 30.0]
-deadline = 200.0
-"""
+SCENARIO = toml("ops-it", uavs={1: (0, 0, 30), 2: (300, 0, 30)},
+                targets={1: ((60, 0, 30), 150.0), 2: ((120, 40, 30), 200.0), 3: ((300, 80, 30), 150.0),
+                         4: ((300, 160, 30), 200.0)})
 
 
 def wait(pred, timeout=30.0):
