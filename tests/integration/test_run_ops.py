@@ -4,15 +4,13 @@ inserted into a UAV's remaining route, its mission re-uploaded, and it is done b
 from __future__ import annotations
 
 import json
-import threading
-import time
 
 from groundstation import scenario as sc
 from groundstation.cli import main
-from groundstation.fleet_run import RunInfo, fly
 from swarmlink.bus import Bus
 from swarmlink.bus_config import BusConfig
 from swarmlink.mavlink.items import mavlink
+from live_run import background_run, wait
 from scenario_files import toml
 
 SCENARIO = toml("ops-it", uavs={1: (0, 0, 30), 2: (300, 0, 30)},
@@ -20,30 +18,11 @@ SCENARIO = toml("ops-it", uavs={1: (0, 0, 30), 2: (300, 0, 30)},
                          4: ((300, 160, 30), 200.0)})
 
 
-def wait(pred, timeout=30.0):
-    end = time.monotonic() + timeout
-    while not pred():
-        assert time.monotonic() < end, "timed out"
-        time.sleep(0.02)
-
-
 def test_status_pause_resume_and_a_target_added_at_run_time(tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
     s = sc.loads(SCENARIO, "ops.toml")
-    info, box = RunInfo(), {}
-
-    def go():
-        try:
-            box["r"] = fly(s, speed=10, record=str(tmp_path / "ops.mcap"), plan_iterations=5000, info=info)
-        except BaseException as e:      # reported by the test thread
-            box["e"] = e
-    th = threading.Thread(target=go, daemon=True)
-    th.start()
-    try:
-        wait(lambda: info.fleet is not None and info.fleet.state == "flying" and info.fleet.mission_time() > 3
-             or "e" in box)
-        assert "e" not in box, box.get("e")
-        f = info.fleet
+    with background_run(s, speed=10, record=str(tmp_path / "ops.mcap"), plan_iterations=5000) as run:
+        f = run.flying(after=3.0)
         bus = ["--mission", "ops-it", "--timeout", "10"]          # the endpoint comes from logs/.live.json
         assert main(["status", "--json"] + bus) == 0
         st = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
@@ -52,7 +31,7 @@ def test_status_pause_resume_and_a_target_added_at_run_time(tmp_path, capsys, mo
 
         # live telemetry bridged on the bus as mavlink/<sysid>/<compid>/<MSGNAME>, real frames
         seen: dict[str, bytes] = {}
-        watcher = Bus.open(BusConfig.client(info.endpoint))
+        watcher = Bus.open(BusConfig.client(run.info.endpoint))
         try:
             watcher.subscribe_raw("mavlink/**", lambda key, payload: seen.setdefault(key, payload))
             wait(lambda: {"mavlink/1/1/HEARTBEAT", "mavlink/2/1/GLOBAL_POSITION_INT"} <= set(seen))
@@ -74,14 +53,8 @@ def test_status_pause_resume_and_a_target_added_at_run_time(tmp_path, capsys, mo
         said = capsys.readouterr().out
         assert "target 5 -> UAV 2" in said and "cannot be met" not in said, said
         assert main(["command", "land", "--uav", "7"] + bus) == 1             # no such UAV: refused
-        th.join(120)
-    finally:
-        if info.fleet is not None and th.is_alive():
-            info.fleet.stop_requested = True
-            th.join(30)
-    assert "e" not in box, box.get("e")
-    r = box["r"]
+        r = run.result()
     assert r["targets"] == 5 and r["targets_completed"] == 5 and r["late_targets"] == 0, r
-    assert info.fleet.done[5]["uav"] == 2 and info.fleet.done[5]["time"] <= deadline
+    assert f.done[5]["uav"] == 2 and f.done[5]["time"] <= deadline
     assert main(["replay", str(tmp_path / "ops.mcap"), "--json"]) == 0
     assert json.loads(capsys.readouterr().out.strip().splitlines()[-1]) == r
