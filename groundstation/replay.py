@@ -163,6 +163,11 @@ def run_json(rp: Replay, path_arg: str) -> dict[str, Any]:
     return rp.tally.summary(mcap, rp.recording.messages)
 
 
+def who(uav) -> str:
+    """UAV 0 is the ground station, when it offered an added target to the swarm (fleet_offer.GCS)."""
+    return "ground station" if uav == 0 else f"UAV {uav}"
+
+
 def report(rp: Replay, path_arg: str) -> str:
     """The human summary: run, per UAV targets against deadlines and collaborations, links."""
     rec, t = rp.recording, rp.tally
@@ -180,14 +185,14 @@ def report(rp: Replay, path_arg: str) -> str:
         ut = t.uavs.get(u)
         done = ut.done if ut else []
         late = sum(1 for e in done if e["late"])
-        line = f"UAV {u}: {len(done)} targets done, {late} late"
+        line = f"{who(u)}: {len(done)} targets done, {late} late"
         if ut and (ut.requested or ut.helped or ut.was_helped):
             line += f"; asked for help {ut.requested}x, was helped {ut.was_helped}x, helped others {ut.helped}x"
         out.append(line)
         for e in sorted(done, key=lambda e: e["time"]):
             margin = e["deadline"] - e["time"]
             owner = e.get("owner")
-            whose = f" (for UAV {owner})" if owner not in (None, u) else ""
+            whose = f" (for {who(owner)})" if owner not in (None, u) else ""
             out.append(f"  target {e['target']:>3}{whose}: done t={e['time']:.1f}s  deadline {e['deadline']:.1f}s  "
                        + ("LATE by %.1f s" % -margin if e["late"] else "ok, %.1f s to spare" % margin))
     missing = s["targets"] - s["targets_completed"]
@@ -196,7 +201,7 @@ def report(rp: Replay, path_arg: str) -> str:
     if t.requests:
         out.append(f"Collaboration: {len(t.requests)} requests, {len(t.granted)} granted, {len(t.failed)} without offer")
         for rid, g in t.granted.items():
-            out.append(f"  {rid}: UAV {g['uav']} -> UAV {g['helper']}, target {g['target']} at t={g['time']:.1f}s")
+            out.append(f"  {rid}: {who(g['uav'])} -> {who(g['helper'])}, target {g['target']} at t={g['time']:.1f}s")
     if rp.links:
         out.append("Links:")
         for (link, d), st in sorted(rp.links.items()):

@@ -42,3 +42,6 @@ def test_target_added_is_offered_to_the_swarm_and_done_on_time(tmp_path, capsys,
     assert json.loads(capsys.readouterr().out.strip().splitlines()[-1]) == r
     assert main(["replay", mcap, "--check"]) == 0            # the ground station's FSM (UAV 0) re-run too
     assert "3 agents" in capsys.readouterr().out
+    assert main(["replay", mcap]) == 0
+    summary = capsys.readouterr().out
+    assert "ground station: 0 targets done" in summary and "ground station -> UAV 1, target 3" in summary, summary
