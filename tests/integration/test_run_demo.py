@@ -2,9 +2,10 @@
 completed, no deadline missed with collaboration on, the JSON keys of design.md section 3 exactly,
 and `swarm replay --json` of the recording prints the same object.
 
-At x8 (~30 s; the demo itself runs at x5): at x15-x20 on this shared 2-core machine under load, the
-agents' collaboration rounds (offer windows of 1 mission second = 50-70 ms of wall time) get
-starved and the result varies; the figures at x20 are bench/fleet.py's business."""
+At x8 (~30 s; the demo itself runs at x5): x20 keeps every deadline on a quiet machine, but on a
+loaded shared machine each mission item of an agent's handover upload can take 60-250 ms of wall
+time, many mission seconds at x20, so the outcome would depend on the load; x20 runs are
+bench/fleet.py's business."""
 from __future__ import annotations
 
 import json
