@@ -23,8 +23,10 @@ of the mission protocol return [].
 Behaviour (MAVLink mission protocol guide): one upload at a time.  MISSION_COUNT starts an upload; the
 server requests items with MISSION_REQUEST_INT (or the deprecated MISSION_REQUEST, mirrored once the
 peer answers with float MISSION_ITEMs); an item out of sequence or a duplicate is dropped and the
-expected one re-requested; after `item_timeout` without the expected item the request is repeated,
-`retries` times, then the transfer is abandoned with MISSION_ACK OPERATION_CANCELLED.  The new mission
+expected one re-requested - except a stale duplicate when the expected item was requested less than
+`item_timeout` ago: after one spurious client timeout, re-requesting on every duplicate would have the
+client send each later item twice for the rest of the transfer (TFTP's sorcerer's apprentice); after
+`item_timeout` without the expected item the request is repeated, `retries` times, then the transfer is abandoned with MISSION_ACK OPERATION_CANCELLED.  The new mission
 replaces the old one only when the last item has arrived and validated: any error ACK (NO_SPACE,
 INVALID_SEQUENCE, UNSUPPORTED_FRAME, UNSUPPORTED, INVALID_PARAMx, DENIED, OPERATION_CANCELLED) leaves the
 old mission untouched.  If the last item arrives again after the ACK ACCEPTED (the ACK was lost), the
@@ -113,6 +115,7 @@ class _Upload:
     deadline: float
     retries_left: int
     use_float: bool = False
+    asked: tuple[int, float] = (-1, float("-inf"))    # (seq, time) of the last request sent
 
 
 class MissionServer:
@@ -125,6 +128,7 @@ class MissionServer:
         self.types = tuple(mission_types)
         self.capacity = {t: (capacity.get(t, 0) if isinstance(capacity, dict) else capacity) for t in self.types}
         self.item_timeout, self.retries = item_timeout, retries
+        self.duplicates_ignored = 0        # stale items dropped without a second request (see _receive_item)
         self.frames = frozenset(frames)
         self.policy, self.validate = policy, validate
         self._stored: dict[int, tuple[MissionItem, ...]] = {t: () for t in self.types}
@@ -226,6 +230,7 @@ class MissionServer:
         if not keep_deadline:
             up.deadline = now + self.item_timeout
         cls = mavlink.MAVLink_mission_request_message if up.use_float else mavlink.MAVLink_mission_request_int_message
+        up.asked = (len(up.items), now)
         return [cls(up.partner[0], up.partner[1], len(up.items), up.mission_type)]
 
     def _abort(self) -> None:
@@ -290,6 +295,9 @@ class MissionServer:
             self._abort()
             return [self._ack(src, mavlink.MAV_MISSION_INVALID_SEQUENCE, up.mission_type)]
         if msg.seq != len(up.items):  # duplicate or out of sequence: drop, ask again for the expected one
+            if msg.seq < len(up.items) and up.asked[0] == len(up.items) and now - up.asked[1] < self.item_timeout:
+                self.duplicates_ignored += 1   # just asked: a late duplicate must not double the requests
+                return []                      # for the rest of the transfer (the timeout still re-asks)
             return self._request(now, keep_deadline=True)  # (the timeout still runs: no livelock)
         code = self._check(msg)
         if code is not None:

@@ -73,11 +73,31 @@ def test_out_of_sequence_dropped_and_rerequested_duplicates_answered():
     out = srv.handle(send_item(item(2)), 0)               # skipped ahead
     assert types(out) == ["MISSION_REQUEST_INT"] and out[0].seq == 0
     srv.handle(send_item(item(0)), 0)
-    out = srv.handle(send_item(item(0)), 0)               # duplicate
+    assert srv.handle(send_item(item(0)), 0.1) == []      # duplicate, item 1 asked for 0.1 s ago: dropped
+    out = srv.handle(send_item(item(0)), 0.3)             # the client resent it: our request may be lost
     assert out[0].seq == 1
-    srv.handle(send_item(item(1)), 0)
-    out = srv.handle(send_item(item(2)), 0)
+    srv.handle(send_item(item(1)), 0.3)
+    out = srv.handle(send_item(item(2)), 0.3)
     assert out[0].type == M.MAV_MISSION_ACCEPTED and len(srv.items()) == 3
+    assert srv.duplicates_ignored == 1
+
+
+def test_one_spurious_client_timeout_does_not_double_the_rest_of_the_transfer():
+    """The client re-sends item 0 after a timeout while our request for item 1 was only late; it then
+    answers that request too. Every request the server sends is answered once by the client: with a
+    re-request on every duplicate, each later item would be requested (and sent) twice."""
+    srv = MissionServer(1)
+    out = srv.handle(count(10), 0)
+    requests, t, pending = 1, 0.0, [0, 0]      # the client's answers in flight: item 0 twice
+    while pending:
+        t += 0.01
+        seq = pending.pop(0)
+        out = srv.handle(send_item(item(seq)), t)
+        for m in out:
+            if m.get_type() == "MISSION_REQUEST_INT":
+                requests += 1
+                pending.append(m.seq)
+    assert len(srv.items()) == 10 and requests == 10
 
 
 def test_lost_final_ack_recovered():
