@@ -62,6 +62,26 @@ def publish_as(d, ep, identity, key, msg) -> None:
         bus.close()
 
 
+def publish_all_as(d, ep, q, identity, keys, msg, until: set) -> list:
+    """Publish msg on every key (in order) as `identity`; the keys the observer heard within 1 s, or
+    until it heard all of `until` (the genuine ones, published after the forged ones)."""
+    bus = Bus(open_client(d, identity, ep), name=identity)
+    try:
+        time.sleep(0.3)                                   # let the router learn the observer's interest
+        for k in keys:
+            bus.publish(k, msg)
+        got: list = []
+        end = time.monotonic() + 1.0
+        while time.monotonic() < end and not until <= set(got):
+            try:
+                got.append(q.get(timeout=0.1)[0])
+            except queue.Empty:
+                pass
+        return got
+    finally:
+        bus.close()
+
+
 PLAN = bus_keys.gcs(MISSION, "plan")
 CMD = bus_keys.gcs(MISSION, "command", 1)
 
@@ -121,22 +141,10 @@ def test_agent_publishes_only_as_its_own_uav(secure):
     from swarmlink.collab_messages import HelpRequest
     msg = HelpRequest(req_id="2.abc.1", requester=2, target=5, activities=3, position=(0.0, 0.0, 30.0),
                       deadline=100.0, epoch=1)
-    bus = Bus(open_client(d, "uav-1", ep), name="uav-1")
-    try:
-        time.sleep(0.3)
-        for k in (req_other, offer_other, done_other, req_own, done_own):
-            bus.publish(k, msg)
-        got = []
-        end = time.monotonic() + 1.0
-        while time.monotonic() < end and not {req_own, done_own} <= set(got):
-            try:
-                got.append(q.get(timeout=0.1)[0])
-            except queue.Empty:
-                pass
-        assert req_own in got and done_own in got, got
-        assert req_other not in got and offer_other not in got and done_other not in got, got
-    finally:
-        bus.close()
+    got = publish_all_as(d, ep, q, "uav-1", [req_other, offer_other, done_other, req_own, done_own], msg,
+                         until={req_own, done_own})
+    assert req_own in got and done_own in got, got
+    assert req_other not in got and offer_other not in got and done_other not in got, got
 
 
 def test_ground_station_offers_as_requester_zero_only(secure):
@@ -148,21 +156,8 @@ def test_ground_station_offers_as_requester_zero_only(secure):
                       deadline=100.0, epoch=1)
     req0, award0 = bus_keys.collab(MISSION, "request", "0.gcs.1"), bus_keys.collab(MISSION, "award", "0.gcs.1")
     forged = [bus_keys.collab(MISSION, "request", "1.gcs.1"), bus_keys.uav_state(MISSION, 1)]
-    bus = Bus(open_client(d, "gcs", ep), name="gcs")
-    try:
-        time.sleep(0.3)
-        for k in (*forged, req0, award0):
-            bus.publish(k, msg)
-        got = []
-        end = time.monotonic() + 1.0
-        while time.monotonic() < end and not {req0, award0} <= set(got):
-            try:
-                got.append(q.get(timeout=0.1)[0])
-            except queue.Empty:
-                pass
-        assert req0 in got and award0 in got and not set(forged) & set(got), got
-    finally:
-        bus.close()
+    got = publish_all_as(d, ep, q, "gcs", [*forged, req0, award0], msg, until={req0, award0})
+    assert req0 in got and award0 in got and not set(forged) & set(got), got
 
 
 def test_unauthenticated_sessions_are_refused(secure, tmp_path):
