@@ -41,7 +41,7 @@ import time
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from swarmlink import bus_keys as K, bus_messages as M  # noqa: E402
+from swarmlink import bus_keys as K  # noqa: E402
 from swarmlink.bus import Bus  # noqa: E402
 from swarmlink.bus_config import BusConfig, open_hub  # noqa: E402
 
@@ -165,7 +165,7 @@ class Group:
     def __init__(self, endpoint: str, ids: list[int], rounds: int, window: float, addressed: bool,
                  on_award=None, on_ack=None, helper_claims: bool = True, shared: bool = False):
         from swarmlink.collab_messages import COLLAB_TYPES, HelpAward, HelpRequest, topic, topics
-        from vehicle_agent.collab_fsm import CollabFSM, Config, InsertWork, Owned, Quote, Transition, WorkInserted
+        from vehicle_agent.collab_fsm import CollabFSM, Config, InsertWork, Owned, Transition, WorkInserted
 
         cfg = Config(offer_window=window)
         self.ids, self.stop = ids, threading.Event()

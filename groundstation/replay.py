@@ -77,7 +77,6 @@ def load(path: str, tracks: bool = False) -> Replay:
     bus = 0
 
     def handler_for(ch: Any) -> Any:
-        nonlocal bus
         topic = ch.topic
         if ch.message_encoding == "mavlink":
             st = links.setdefault((ch.metadata.get("link", topic), ch.metadata.get("direction", "?")),

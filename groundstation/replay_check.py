@@ -199,7 +199,7 @@ def _referenced(msg: dict, index: dict) -> Any:
 def _exact(u: int, batches: list[Any], transitions: list[Any], index: dict, res: CheckResult) -> None:
     """Re-run every FSM the agent built on exactly its recorded inputs; diff all its transitions."""
     from swarmlink.collab_messages import Transition
-    from swarmlink.record_fsm import FsmConfig, FsmInput, FsmStart
+    from swarmlink.record_fsm import FsmConfig, FsmInput
     from vehicle_agent.collab_fsm import (CollabFSM, CollabProtocolError, Config, Forecast, Owned, Quote, WorkFinished,
                                           WorkInserted)
 

@@ -12,7 +12,6 @@ Pure (numpy only); no groundstation import, so every side may use it.
 """
 from __future__ import annotations
 
-import heapq
 import math
 from typing import Iterable, Sequence
 

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import time
 
-import numpy as np
 
 from groundstation.planner.evaluator import check, cost_of, evaluate, route_kernel, routes_of
 from groundstation.planner.instance import FLEX_K, Instance, build
