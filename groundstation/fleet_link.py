@@ -32,6 +32,7 @@ MISSION_ASKS = frozenset({"MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_REQUEST_
 MISSION_ANSWERS = frozenset({"MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ITEM_INT", "MISSION_COUNT",
                              "MISSION_ACK"})
 MAX_ITEM_TIMEOUT = 2.0     # s: the adaptive item timeout never waits longer than this
+COMMAND_TIMEOUT = 0.5      # s before a command is re-sent (the floor: it follows the round trip)
 
 
 def open_connection(address: str, sysid: int, compid: int, signing_key: bytes | None = None) -> Connection:
@@ -61,7 +62,7 @@ class VehicleLink:
         self.srtt: float | None = None          # smoothed mission round trip (wall s), see _rtt
         self._asked: float | None = None        # when the last mission message went out, None: answered
         self._resent = False
-        self.commands = CommandClient(self.target, GCS_SYSID, GCS_COMPID, timeout=0.5, retries=5)
+        self.commands = CommandClient(self.target, GCS_SYSID, GCS_COMPID, timeout=COMMAND_TIMEOUT, retries=5)
         self.machines = (self.link, self.mission, self.commands)
         self.recorder = recorder
         self.name = f"uav{sysid}"
@@ -119,6 +120,9 @@ class VehicleLink:
         first, item = self._base_timeouts
         self.mission.item_timeout = min(MAX_ITEM_TIMEOUT, max(item, 4.0 * self.srtt))
         self.mission.timeout = max(first, self.mission.item_timeout)
+        # commands share the link: at 250 vehicles a stalled loop let all six 0.5 s tries of a
+        # MISSION_START expire while the vehicle's ACK sat unread
+        self.commands.timeout = max(COMMAND_TIMEOUT, self.mission.item_timeout)
 
     def poll(self, now: float) -> None:
         for mach in self.machines:

@@ -7,7 +7,7 @@ import time
 
 from pytest import approx
 
-from groundstation.fleet_link import GCS_COMPID, GCS_SYSID, MAX_ITEM_TIMEOUT, VehicleLink
+from groundstation.fleet_link import COMMAND_TIMEOUT, GCS_COMPID, GCS_SYSID, MAX_ITEM_TIMEOUT, VehicleLink
 from swarmlink.mavlink.items import mavlink as M
 
 
@@ -42,6 +42,7 @@ def test_item_timeout_tracks_the_round_trip_and_ignores_resent_questions():
         answer(vl, sock)
         assert vl.srtt == approx(0.4)
         assert vl.mission.item_timeout == approx(1.6) and vl.mission.timeout == approx(1.6)
+        assert vl.commands.timeout == approx(1.6)          # commands travel the same link
         vl.send([count])
         vl.send([count])                         # re-sent: the answer may be to either copy
         clock.t += 5.0
@@ -52,6 +53,7 @@ def test_item_timeout_tracks_the_round_trip_and_ignores_resent_questions():
             clock.t += 0.01
             answer(vl, sock)
         assert vl.mission.item_timeout == 0.25 and vl.mission.timeout == 1.5
+        assert vl.commands.timeout == COMMAND_TIMEOUT
         vl.send([count])
         clock.t += 30.0
         answer(vl, sock)
