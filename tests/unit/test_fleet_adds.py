@@ -76,6 +76,15 @@ class Fleet(TargetAdds):
     def add(self, rid="r1", deadline=40.0):
         self.add_target(rid, {"position": [60, 40, 30], "deadline": deadline}, self.reply)
 
+    def award_to_uav1(self):
+        """Add a target whose re-plan is late; UAV 1 offers to end it at 25 s and is awarded it at t=11."""
+        self.add()
+        req = self.bus.of(HelpRequest)[0]
+        self.offer_feed(HelpOffer(req.req_id, 1, GCS, 2, 25.0, 4.0, 3.0, 10.1))
+        self.t = 11.0
+        self._offers_poll()
+        return req
+
     def paths(self):
         return [f["path"] for k, f in self.events if k == "target_added"]
 
@@ -154,11 +163,7 @@ def test_an_open_offer_answers_the_operator_before_the_cli_gives_up():
 
 def test_helper_lost_and_replanned_by_the_fleet_is_not_replanned_twice():
     f = Fleet(finish=70.0, late=True)
-    f.add()
-    req = f.bus.of(HelpRequest)[0]
-    f.offer_feed(HelpOffer(req.req_id, 1, GCS, 2, 25.0, 4.0, 3.0, 10.1))
-    f.t = 11.0
-    f._offers_poll()
+    req = f.award_to_uav1()
     f.offer_feed(HelpAck(req.req_id, 1, GCS, 2, 2, True, 11.2))
     f.epochs[2] = 3                                       # fleet_edits._lost re-placed UAV 1's targets
     f.t = 30.0
@@ -168,11 +173,7 @@ def test_helper_lost_and_replanned_by_the_fleet_is_not_replanned_twice():
 
 def test_fallback_leaves_a_target_the_helpers_mission_already_holds():
     f = Fleet(finish=70.0, late=True)
-    f.add()
-    req = f.bus.of(HelpRequest)[0]
-    f.offer_feed(HelpOffer(req.req_id, 1, GCS, 2, 25.0, 4.0, 3.0, 10.1))
-    f.t = 11.0
-    f._offers_poll()                                     # awarded; every ack and claim is lost...
+    f.award_to_uav1()                                    # awarded; every ack and claim is lost...
     f.vehicles[1].tracker.remaining = lambda: [SimpleNamespace(target=2)]   # ...but its mission holds it
     for k in range(1, 80):
         f.t = 11.0 + 0.1 * k
