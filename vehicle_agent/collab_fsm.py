@@ -1,7 +1,8 @@
 """The collaboration state machine of one UAV (paper Figs. 3 and 5), sans-IO and table-driven.
 
 Fed events and a clock - `handle(event, now)`, `poll(now)` - it returns what to do: bus messages
-to publish (swarmlink.collab_messages) and mission actions (InsertWork, RemoveWork) for the runtime.
+to publish (swarmlink.collab_messages) and mission actions (InsertWork, RemoveWork) for the runtime;
+those values, the Config and the local events are in vehicle_agent/collab_types.py.
 It knows nothing of Zenoh, MAVLink or threads; like h11's _state.py every (state, event) pair it
 accepts is a row of TRANSITIONS below, and any other pair raises CollabProtocolError.
 
@@ -27,13 +28,12 @@ from __future__ import annotations
 from collections import OrderedDict
 from dataclasses import dataclass, replace
 from enum import Enum
-from typing import Callable, Iterable
+from typing import Iterable
 
 from swarmlink.collab_messages import (Claims, HelpAck, HelpAward, HelpDecline, HelpOffer, HelpRequest,
                                        TargetDone, TargetSkipped, Transition)
-from swarmlink.slackmeta import ALL_ACTIVITIES
-
-Vec3 = tuple[float, float, float]
+from vehicle_agent.collab_types import (Config, Estimator, Forecast, InsertWork, Owned, Quote,  # noqa: F401
+                                        RemoveWork, Vec3, WorkFinished, WorkInserted)
 
 
 class State(str, Enum):
@@ -48,85 +48,6 @@ class CollabProtocolError(Exception):
     """An event that is not allowed in the current state (a caller bug, like h11's LocalProtocolError)."""
 
 
-@dataclass(frozen=True)
-class Config:
-    offer_window: float = 1.0     # s a requester collects offers at most (less once every live peer answered)
-    offer_valid: float = 3.0      # s an offer binds its helper (must be < award_timeout)
-    award_retry: float = 0.25     # s between award resends
-    award_timeout: float = 5.0    # s without an answer before the requester takes the target back
-    insert_timeout: float = 20.0  # s a helper waits for its mission upload
-    peer_dead_after: float = 5.0  # s without claims from the owner of a handed-over target
-    max_rounds: int = 3           # request rounds per target before the policy applies
-    retry_after: float = 5.0      # s after "continue late" before asking again while still at risk (0: never)
-    risk_margin: float = -5.0     # s added to a planned target's deadline for "at risk" (< 0: ask early,
-                                  # a margin for prediction error; helpers keep their own deadlines by it too);
-                                  # work taken over from a peer is at risk only past its deadline
-    policy: str = "continue"      # with no help: continue (late) | skip (leave it, report)
-    collaborate: bool = True      # False (--no-collab): never ask for help
-
-    def __post_init__(self) -> None:
-        if self.policy not in ("continue", "skip"):
-            raise ValueError(f"policy must be 'continue' or 'skip', got {self.policy!r}")
-        if not self.offer_valid < self.award_timeout:
-            raise ValueError("offer_valid must be shorter than award_timeout")
-
-
-@dataclass(frozen=True)
-class Owned:
-    target: int
-    epoch: int
-    position: Vec3
-    deadline: float
-    activities: int = ALL_ACTIVITIES
-
-
-@dataclass(frozen=True)
-class Quote:
-    """The estimator's answer: when this UAV would finish the work, and how much longer its route gets."""
-    finish: float
-    detour: float
-
-
-# Local events (from the runtime)
-@dataclass(frozen=True)
-class Forecast:
-    """Predicted end of every owned target still to do: (target, predicted end, activities done)."""
-    ends: tuple[tuple[int, float, int], ...]
-
-
-@dataclass(frozen=True)
-class WorkInserted:
-    req_id: str
-    ok: bool
-
-
-@dataclass(frozen=True)
-class WorkFinished:
-    target: int
-
-
-# Actions (for the runtime)
-@dataclass(frozen=True)
-class InsertWork:
-    """Put (or keep, at this epoch) the target in the mission. reason: award | reclaim."""
-    target: int
-    epoch: int
-    position: Vec3
-    deadline: float
-    activities: int
-    reason: str
-    req_id: str = ""
-
-
-@dataclass(frozen=True)
-class RemoveWork:
-    """Take the target (these activities) out of the mission. reason: handed_over | skipped | superseded | closed."""
-    target: int
-    activities: int
-    reason: str
-
-
-Estimator = Callable[[HelpRequest, float], "Quote | None"]
 
 N, RQ, AW, OF, AC = State.NORMAL, State.REQUESTING, State.AWARDING, State.OFFERED, State.ACCEPTING
 _ALL = tuple(State)

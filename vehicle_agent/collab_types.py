@@ -1,0 +1,95 @@
+"""The values the collaboration state machine (vehicle_agent.collab_fsm) exchanges with its runtime:
+its Config, what it owns, the estimator's Quote, the local events the runtime feeds it and the
+mission actions it returns. Kept apart so the machine's file holds only its table and handlers;
+collab_fsm re-exports every name.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+from swarmlink.collab_messages import HelpRequest
+from swarmlink.slackmeta import ALL_ACTIVITIES
+
+Vec3 = tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class Config:
+    offer_window: float = 1.0     # s a requester collects offers at most (less once every live peer answered)
+    offer_valid: float = 3.0      # s an offer binds its helper (must be < award_timeout)
+    award_retry: float = 0.25     # s between award resends
+    award_timeout: float = 5.0    # s without an answer before the requester takes the target back
+    insert_timeout: float = 20.0  # s a helper waits for its mission upload
+    peer_dead_after: float = 5.0  # s without claims from the owner of a handed-over target
+    max_rounds: int = 3           # request rounds per target before the policy applies
+    retry_after: float = 5.0      # s after "continue late" before asking again while still at risk (0: never)
+    risk_margin: float = -5.0     # s added to a planned target's deadline for "at risk" (< 0: ask early,
+                                  # a margin for prediction error; helpers keep their own deadlines by it too);
+                                  # work taken over from a peer is at risk only past its deadline
+    policy: str = "continue"      # with no help: continue (late) | skip (leave it, report)
+    collaborate: bool = True      # False (--no-collab): never ask for help
+
+    def __post_init__(self) -> None:
+        if self.policy not in ("continue", "skip"):
+            raise ValueError(f"policy must be 'continue' or 'skip', got {self.policy!r}")
+        if not self.offer_valid < self.award_timeout:
+            raise ValueError("offer_valid must be shorter than award_timeout")
+
+
+@dataclass(frozen=True)
+class Owned:
+    target: int
+    epoch: int
+    position: Vec3
+    deadline: float
+    activities: int = ALL_ACTIVITIES
+
+
+@dataclass(frozen=True)
+class Quote:
+    """The estimator's answer: when this UAV would finish the work, and how much longer its route gets."""
+    finish: float
+    detour: float
+
+
+# Local events (from the runtime)
+@dataclass(frozen=True)
+class Forecast:
+    """Predicted end of every owned target still to do: (target, predicted end, activities done)."""
+    ends: tuple[tuple[int, float, int], ...]
+
+
+@dataclass(frozen=True)
+class WorkInserted:
+    req_id: str
+    ok: bool
+
+
+@dataclass(frozen=True)
+class WorkFinished:
+    target: int
+
+
+# Actions (for the runtime)
+@dataclass(frozen=True)
+class InsertWork:
+    """Put (or keep, at this epoch) the target in the mission. reason: award | reclaim."""
+    target: int
+    epoch: int
+    position: Vec3
+    deadline: float
+    activities: int
+    reason: str
+    req_id: str = ""
+
+
+@dataclass(frozen=True)
+class RemoveWork:
+    """Take the target (these activities) out of the mission. reason: handed_over | skipped | superseded | closed."""
+    target: int
+    activities: int
+    reason: str
+
+
+Estimator = Callable[[HelpRequest, float], "Quote | None"]
