@@ -3,23 +3,26 @@
 
 Why: the single-target moves of `anneal.Annealer` cannot move a whole cluster from one UAV to
 another on clustered instances; removing a few strings of neighbouring targets from several
-routes and re-inserting them one by one (cheapest place, with "blinks") can, and the
-annealing acceptance keeps it a simulated annealing.
+routes and re-inserting them one by one (cheapest place, with "blinks") can. Each ruin-and-
+recreate step is accepted by the simulated-annealing rule (the paper's method is SA; SISR's
+own acceptance is this one too), with a geometric cooling over the budget.
 
 Array state, O(1) insertions (Vidal et al.'s time-warp concatenation, for deadline-only windows):
 the search may visit late plans, paying lam per second of "time warp" (travelling back in time to
 a missed deadline) as HGS does, with lam adapted so that about half the visited plans are on
-time; only on-time plans are kept as the best. Per target j (numpy arrays of length N): the node
-before it, the (warped) end time there, the warp so far, and L_j, the latest end at j that adds
-no warp at j or after (L_j = min(deadline_j, L_next - leg)). A suffix entered with end e warps
-max(0, e - L_j) in total, so every insertion place of a target is priced at once with a few
-vector operations, and a plan without warp is a plan that meets every deadline.
+time; only on-time plans are kept as the best. Every insertion place is a slot: target j (insert
+before j) or N+m (append to route m). Per slot (rows of two arrays, so a step is undone by one
+copy): the node before it, the end time there plus the route's work time, L_j (the latest end at
+j that adds no warp at j or after, L_j = min(deadline_j, L_next - leg)), the warp before the slot
+minus the route's warp, and the leg it splits. A suffix entered with end e warps max(0, e - L_j)
+in total, so every place of a target is priced at once with a dozen vector operations, and a plan
+without warp is a plan that meets every deadline.
 The search's figures are internal: the caller re-scores the result with `evaluator.evaluate`.
 """
 from __future__ import annotations
 
-import copy
 import math
+import random
 import time
 from dataclasses import dataclass
 from typing import Callable
@@ -42,6 +45,11 @@ T0_REL, TF_REL = 1.0, 0.01    # temperatures, relative to the mean nearest-neigh
 LANES = 4              # searches run side by side at first (see run)
 LANE_SHARE = 0.3       # share of the budget they share before the best goes on alone
 WINNERS = 0.0          # if > 0: every such share of the budget the worst lane restarts as the best
+BLINKS = 1 << 16       # pre-drawn blink flags; each pricing reads a slice at a random offset
+
+# rows of the per-slot state arrays
+XPW, LATW, WBASE, LEGD, RDIST, RWARP = range(6)     # float rows (RDIST, RWARP: slots N.. only)
+PIDX, RIDX, OWN = range(3)                          # int rows: type x S + node before, type x S + slot
 
 
 @dataclass(frozen=True)
@@ -60,106 +68,160 @@ class RuinRecreate:
         self.inst = inst
         n, M = inst.n, inst.m
         self.n, self.M = n, M
-        self.rng = np.random.default_rng(seed)
+        S = n + M                                           # slots, also nodes
+        self.S = S
+        self.rng = random.Random(seed)
+        nrng = np.random.default_rng(seed)
+        self.blink = nrng.random(BLINKS + S) < BLINK
         self.dl = inst.deadline + TOL
-        self.dist = inst.dist                               # (N+M, N) node -> target
-        self.distT = np.ascontiguousarray(inst.dist.T)      # (N, N+M): [c, node] = node -> c
-        self.flyT = np.ascontiguousarray(inst.fly.transpose(2, 0, 1))   # (N, types, N+M): node -> c
-        self.flyR = np.ascontiguousarray(inst.fly[:, :n, :].transpose(1, 0, 2))  # (N, types, N): c -> j
+        types = inst.fly.shape[0]
         self.utype = inst.uav_type.astype(int)
         self.work = inst.work.astype(float)
         self.ready = inst.ready.astype(float)
         self.returns = bool(inst.returns)
+        # per target c, gathered by slot: leg node -> c (by PIDX), leg c -> slot (by slot / RIDX)
+        self.Ad = np.tile(inst.dist.T, (1, types))                                   # (N, types x S)
+        self.Af = np.ascontiguousarray(inst.fly.transpose(2, 0, 1)).reshape(n, types * S)
+        self.Bd = np.zeros((n, S))
+        self.Bd[:, :n] = inst.dist[:n, :]
+        if self.returns:
+            self.Bd[:, n:] = inst.ret_dist
+        Bf = np.zeros((n, types, S))
+        Bf[:, :, :n] = inst.fly[:, :n, :].transpose(1, 0, 2)
+        self.Bf = Bf.reshape(n, types * S)
+        self.flyflat = [np.ascontiguousarray(inst.fly[t]).ravel() for t in range(types)]
+        self.distflat = np.ascontiguousarray(inst.dist).ravel()
         d = inst.dist[:n, :n] + inst.dist[:n, :n].T
         np.fill_diagonal(d, np.inf)
-        # adjacency for the ruin: every target's targets by distance, itself first
-        self.adj = np.argsort(d, axis=1, kind="stable")[:, : min(n - 1, 200)] if n > 1 else np.zeros((n, 0), int)
-        nn = np.min(inst.dist[:n, :n] + np.where(np.eye(n, dtype=bool), np.inf, 0.0), axis=1) if n > 1 else [1.0]
+        # adjacency for the ruin: every target's targets by distance
+        self.adj = np.argsort(d, axis=1, kind="stable")[:, : min(n - 1, 200)].tolist() if n > 1 else [[]] * n
+        nn = np.min(d - inst.dist[:n, :n].T, axis=1) if n > 1 else [1.0]   # nearest neighbour, one way
         self.scale = float(np.mean(nn)) if n > 1 else 1.0
-        self.home = inst.dist[n:, :].min(axis=0) if n else np.zeros(0)   # distance from the nearest start
-        self.ar = np.arange(n)
-        self.ar_m = np.arange(M)
-        # state
-        self.own = np.full(n, -1)
-        self.pred = np.zeros(n, dtype=int)
-        self.xp = np.zeros(n)       # warped end time at the node before j
-        self.wp = np.zeros(n)       # warp of j's route up to the node before j
-        self.lat = np.zeros(n)      # L_j
-        self.legd = np.zeros(n)
-        self.typ = np.zeros(n, dtype=int)
-        self.wj = np.zeros(n)
-        self.last = np.arange(n, n + M)
-        self.xend = self.ready.copy()
-        self.rwarp = np.zeros(M)
-        self.rdist = np.zeros(M)
+        self.home = inst.dist[n:, :].min(axis=0).tolist() if n else []   # distance from the nearest start
+        self.dlist = self.dl.tolist()
+        # state: slot arrays (float rows, int rows) and their snapshot for undoing a step
+        self.F = np.zeros((6, S))
+        self.I = np.zeros((3, S), dtype=np.int64)
+        self.fbuf, self.zbuf = np.zeros(S), np.zeros(S + 1)
+        self._views()
         self.routes: list[list[int]] = [[] for _ in range(M)]
+        self.load(self.routes)
+
+    @property
+    def own(self) -> np.ndarray:
+        return self.I[OWN, :self.n]
+
+    @property
+    def rdist(self) -> np.ndarray:
+        return self.F[RDIST, self.n:]
+
+    @property
+    def rwarp(self) -> np.ndarray:
+        return self.F[RWARP, self.n:]
 
     # -- state ---------------------------------------------------------------------------------
+    def _views(self) -> None:
+        """Row views of the slot arrays (1-D fancy writes are several times faster than 2-D)."""
+        F, I = self.F, self.I
+        self.xpw, self.latw, self.wbase, self.legd = F[XPW], F[LATW], F[WBASE], F[LEGD]
+        self.rd, self.rw = F[RDIST], F[RWARP]
+        self.pidx, self.ridx, self.own_ = I[PIDX], I[RIDX], I[OWN]
+
     def _refresh(self, m: int) -> None:
-        """Recompute the arrays of route m from its list (after any change to it)."""
+        """Recompute the slots of route m from its list (after any change to it)."""
         seq = self.routes[m]
         n = self.n
+        e = n + m
+        t, W, r0 = int(self.utype[m]), float(self.work[m]), float(self.ready[m])
+        tS = t * self.S
         if not seq:
-            self.last[m], self.xend[m], self.rdist[m], self.rwarp[m] = n + m, self.ready[m], 0.0, 0.0
+            self.pidx[e] = tS + e
+            self.xpw[e], self.legd[e], self.rd[e], self.rw[e] = r0 + W, 0.0, 0.0, 0.0
             return
-        s = np.asarray(seq)
-        prevs = np.empty(len(s), dtype=int)
-        prevs[0] = n + m
-        prevs[1:] = s[:-1]
-        t, W = self.utype[m], self.work[m]
-        c = np.cumsum(self.inst.fly[t][prevs, s] + W)
-        dl = self.dl[s]
-        # warped ends: x_k = min(dl_k, x_{k-1} + leg_k), i.e. x - c is a running minimum
-        y = np.minimum.accumulate(np.concatenate(([self.ready[m]], dl - c)))
-        x = y[1:] + c
-        warp = np.maximum(0.0, y[:-1] + c - dl)
-        wc = np.cumsum(warp)
-        self.xp[s[0]] = self.ready[m]
-        self.xp[s[1:]] = x[:-1]
-        self.wp[s[0]] = 0.0
-        self.wp[s[1:]] = wc[:-1]
-        self.lat[s] = np.minimum.accumulate((dl - c)[::-1])[::-1] + c
-        legd = self.dist[prevs, s]
+        L = len(seq)
+        nodes = np.array([e] + seq)
+        prevs, s = nodes[:-1], nodes[1:]
+        li = prevs * n
+        li += s
+        leg = self.flyflat[t][li]
+        c = leg + W
+        np.add.accumulate(c, out=c)                    # ends without waiting or warp
+        cL = float(c[-1])
+        zb = self.zbuf[:L + 1]
+        zb[0] = r0
+        np.subtract(self.dl[s], c, out=zb[1:])         # deadline - end: the slack of each visit
+        tmp = self.fbuf[:L]
+        np.minimum.accumulate(zb[:0:-1], out=tmp[::-1])
+        tmp += c
+        tmp -= W
+        self.latw[s] = tmp                             # L_j - W
+        np.minimum.accumulate(zb, out=zb)              # y_k = min(ready, dl_i - c_i, i <= k)
+        yprev = zb[:-1]                                # the warp at k is y_{k-1} - y_k
+        c -= leg
+        c += yprev
+        self.xpw[s] = c                                # end at the node before + W
+        zL = float(zb[-1])
+        self.wbase[s] = zL - yprev                     # warp before minus the route's warp
+        legd = self.distflat[li]
         self.legd[s] = legd
-        self.pred[s] = prevs
-        self.own[s] = m
-        self.typ[s] = t
-        self.wj[s] = W
-        self.last[m], self.xend[m], self.rwarp[m] = s[-1], x[-1], wc[-1]
-        self.rdist[m] = float(legd.sum()) + (float(self.inst.ret_dist[s[-1], m]) if self.returns else 0.0)
+        self.pidx[s] = prevs + tS
+        self.ridx[s] = s + tS
+        self.own_[s] = m
+        last = seq[-1]
+        back = float(self.inst.ret_dist[last, m]) if self.returns else 0.0
+        self.pidx[e] = tS + last
+        self.xpw[e] = zL + cL + W
+        self.legd[e] = back
+        self.rd[e] = float(np.add.reduce(legd)) + back
+        self.rw[e] = r0 - zL
 
     def load(self, routes: list[list[int]]) -> None:
+        n, F, I = self.n, self.F, self.I
         self.routes = [list(r) for r in routes]
-        self.own[:] = -1
+        I[OWN, :n], F[WBASE, :n] = -1, np.inf
+        I[OWN, n:] = np.arange(self.M)
+        I[RIDX, n:] = 0
+        F[LATW, n:], F[WBASE, n:] = np.inf, 0.0
         for m in range(self.M):
             self._refresh(m)
+        self.Fs, self.Is = F.copy(), I.copy()
 
     # -- recreate ------------------------------------------------------------------------------
-    def _best_place(self, c: int, lam: float) -> tuple[int, int]:
-        """(route, position) of the cheapest insertion of c: distance added + lam x warp added,
-        with SISR's blinks (each place skipped with probability BLINK)."""
+    def _price(self, c: int, lam: float) -> np.ndarray:
+        """Cost of inserting c at every slot: distance added + lam x warp added (inf: no place)."""
         dlc = self.dl[c]
-        fT = self.flyT[c]
-        typ = self.typ
-        ec = self.xp + fT[typ, self.pred] + self.wj
-        ej = np.minimum(ec, dlc) + self.flyR[c][typ, self.ar] + self.wj
-        dw = np.maximum(0.0, ec - dlc) + np.maximum(0.0, ej - self.lat) + self.wp - self.rwarp[self.own]
-        cost = self.distT[c][self.pred] + self.dist[c] - self.legd + lam * dw
-        cost[self.own < 0] = np.inf
-        ece = self.xend + fT[self.utype, self.last] + self.work
-        coste = self.distT[c][self.last] + lam * np.maximum(0.0, ece - dlc)
-        if self.returns:
-            back = np.where(self.last >= self.n, 0.0,
-                            self.inst.ret_dist[np.minimum(self.last, self.n - 1), self.ar_m])
-            coste = coste + self.inst.ret_dist[c] - back
-        cost[self.rng.random(self.n) < BLINK] = np.inf
-        coste[self.rng.random(self.M) < BLINK] = np.inf
-        j = int(np.argmin(cost))
-        e = int(np.argmin(coste))
-        if coste[e] <= cost[j] or not math.isfinite(cost[j]):
-            return e, len(self.routes[e])
-        m = int(self.own[j])
-        return m, self.routes[m].index(j)
+        pidx = self.pidx
+        ec = self.Af[c].take(pidx)
+        ec += self.xpw                                 # end at c
+        ej = np.minimum(ec, dlc)
+        ej += self.Bf[c].take(self.ridx)
+        ej -= self.latw                                # warp added after c
+        np.maximum(ej, 0.0, out=ej)
+        ec -= dlc                                      # warp at c
+        np.maximum(ec, 0.0, out=ec)
+        ec += ej
+        ec += self.wbase
+        ec *= lam
+        cost = self.Ad[c].take(pidx)
+        cost += self.Bd[c]
+        cost -= self.legd
+        cost += ec
+        return cost
+
+    def _best_place(self, c: int, lam: float) -> tuple[int, int]:
+        """(route, position) of the cheapest insertion of c, with SISR's blinks (each place
+        skipped with probability BLINK)."""
+        cost = self._price(c, lam)
+        o = self.rng.randrange(BLINKS)
+        cost[self.blink[o:o + self.S]] = np.inf
+        k = int(cost.argmin())
+        if not math.isfinite(cost[k]):                 # every place blinked: take the best anyway
+            k = int(self._price(c, lam).argmin())
+        if k >= self.n:
+            m = k - self.n
+            return m, len(self.routes[m])
+        m = int(self.own_[k])
+        return m, self.routes[m].index(k)
 
     def _recreate(self, removed: list[int], lam: float) -> None:
         rng = self.rng
@@ -167,30 +229,35 @@ class RuinRecreate:
         if u < 4 / 11:
             rng.shuffle(removed)
         elif u < 8 / 11:
-            removed.sort(key=lambda c: self.dl[c])
+            removed.sort(key=self.dlist.__getitem__)
         elif u < 10 / 11:
-            removed.sort(key=lambda c: -self.home[c])
+            removed.sort(key=self.home.__getitem__, reverse=True)
         else:
-            removed.sort(key=lambda c: self.home[c])
+            removed.sort(key=self.home.__getitem__)
         for c in removed:
             m, q = self._best_place(c, lam)
             self.routes[m].insert(q, c)
             self._refresh(m)
 
     # -- ruin ----------------------------------------------------------------------------------
+    def _unroute(self, targets: list[int]) -> None:
+        """Mark targets as on no route: no place before them (their routes are refreshed apart)."""
+        self.own_[targets] = -1
+        self.wbase[targets] = np.inf
+
     def _ruin(self) -> tuple[list[int], set[int]]:
-        rng, routes = self.rng, self.routes
+        rng, routes, own = self.rng, self.routes, self.own_
         sizes = [len(r) for r in routes if r]
         ls_max = min(L_MAX, sum(sizes) / max(1, len(sizes)))
         ks_max = 4.0 * C_BAR / (1.0 + ls_max) - 1.0
         ks = int(rng.uniform(1.0, ks_max + 1.0))
-        seed = int(rng.integers(self.n))
+        seed = rng.randrange(self.n)
         removed: list[int] = []
         ruined: set[int] = set()
-        for c in [seed] + self.adj[seed].tolist():
+        for c in [seed] + self.adj[seed]:
             if len(ruined) >= ks:
                 break
-            m = int(self.own[c])
+            m = int(own[c])
             if m < 0 or m in ruined:
                 continue
             r = routes[m]
@@ -202,19 +269,18 @@ class RuinRecreate:
                 while rng.random() > 0.01 and ln + keep < len(r):   # SISR's split-string
                     keep += 1
                 span = ln + keep
-                lo = int(rng.integers(max(0, pos - span + 1), min(pos, len(r) - span) + 1))
-                k0 = int(rng.integers(1, span - keep)) if span - keep > 1 else 1
+                lo = rng.randint(max(0, pos - span + 1), min(pos, len(r) - span))
+                k0 = rng.randint(1, span - keep - 1) if span - keep > 1 else 1
                 part = r[lo:lo + span]
                 out = part[:k0] + part[k0 + keep:]
             else:
-                lo = int(rng.integers(max(0, pos - ln + 1), min(pos, len(r) - ln) + 1))
+                lo = rng.randint(max(0, pos - ln + 1), min(pos, len(r) - ln))
                 out = r[lo:lo + ln]
             gone = set(out)
             routes[m] = [x for x in r if x not in gone]
             removed.extend(out)
             ruined.add(m)
-        for c in removed:
-            self.own[c] = -1
+        self._unroute(removed)
         for m in ruined:
             self._refresh(m)
         return removed, ruined
@@ -222,7 +288,7 @@ class RuinRecreate:
     def _swap_routes(self) -> bool:
         """Give two UAVs each other's whole route (which UAV takes which cluster: a move that
         string removals need many worsening steps for)."""
-        m1, m2 = (int(x) for x in self.rng.choice(self.M, 2, replace=False))
+        m1, m2 = self.rng.sample(range(self.M), 2)
         r = self.routes
         if not r[m1] and not r[m2]:
             return False
@@ -235,14 +301,14 @@ class RuinRecreate:
         """2-opt*: a target k and one of its near targets k2 on another route; k's route goes on
         with k2 and what followed it, k2's route with what followed k (whole cluster visits change
         hands in one step)."""
-        rng = self.rng
-        k = int(rng.integers(self.n))
-        a_m = int(self.own[k])
-        near = [int(x) for x in self.adj[k][:10] if self.own[x] != a_m]
+        rng, own = self.rng, self.own_
+        k = rng.randrange(self.n)
+        a_m = int(own[k])
+        near = [x for x in self.adj[k][:10] if own[x] != a_m]
         if not near:
             return
-        k2 = near[int(rng.integers(len(near)))]
-        b_m = int(self.own[k2])
+        k2 = near[rng.randrange(len(near))]
+        b_m = int(own[k2])
         a, b = self.routes[a_m], self.routes[b_m]
         p, q = a.index(k), b.index(k2)
         self.routes[a_m], self.routes[b_m] = a[:p + 1] + b[q:], b[:q] + a[p + 1:]
@@ -252,11 +318,14 @@ class RuinRecreate:
     # -- main loop -----------------------------------------------------------------------------
     def fork(self, seed: int) -> "RuinRecreate":
         """A second search on the same instance: shares the read-only tables, owns its state."""
-        o = copy.copy(self)
-        o.rng = np.random.default_rng(seed)
-        for k in ("own", "pred", "xp", "wp", "lat", "legd", "typ", "wj", "last", "xend", "rwarp", "rdist"):
-            setattr(o, k, getattr(self, k).copy())
+        o = object.__new__(RuinRecreate)
+        o.__dict__.update(self.__dict__)
+        o.rng = random.Random(seed)
+        o.F, o.I, o.Fs, o.Is = self.F.copy(), self.I.copy(), self.Fs.copy(), self.Is.copy()
+        o.fbuf, o.zbuf = self.fbuf.copy(), self.zbuf.copy()
+        o._views()
         o.routes = [r[:] for r in self.routes]
+        o.best_routes = [r[:] for r in self.best_routes]
         return o
 
     def _start(self, routes: list[list[int]]) -> None:
@@ -268,8 +337,8 @@ class RuinRecreate:
         self.best_routes, self.best_at, self.it, self.n_ok = [r[:] for r in self.routes], 0, 0, 0
 
     def _step(self, temp: float, it: int) -> None:
-        """One ruin-and-recreate (or route swap), accepted by the annealing rule; `it` is the
-        global iteration number recorded as best_at."""
+        """One ruin-and-recreate (or route swap, or tail exchange), accepted by the annealing
+        rule; `it` is the global iteration number recorded as best_at."""
         self.it += 1
         if self.it % ADAPT_EVERY == 0:         # warp price: about FEASIBLE_SHARE plans on time
             share, self.n_ok = self.n_ok / ADAPT_EVERY, 0
@@ -279,6 +348,8 @@ class RuinRecreate:
             self.lam = lam
             self.cur = self.D + lam * self.Wt
         saved = [r[:] for r in self.routes]
+        np.copyto(self.Fs, self.F)
+        np.copyto(self.Is, self.I)
         u = self.rng.random()
         if self.M > 1 and u < SWAP_P:
             self._swap_routes()
@@ -295,10 +366,9 @@ class RuinRecreate:
             if key < self.best_key:
                 self.best_key, self.best_routes, self.best_at = key, [r[:] for r in self.routes], it
         else:
-            touched = [m for m in range(self.M) if self.routes[m] != saved[m]]
             self.routes = saved
-            for m in touched:
-                self._refresh(m)
+            np.copyto(self.F, self.Fs)
+            np.copyto(self.I, self.Is)
         self.n_ok += self.Wt == 0.0
 
     def run(self, routes: list[list[int]], time_limit: float | None = 5.0, max_iter: int | None = None,
@@ -312,7 +382,7 @@ class RuinRecreate:
         if self.n < 2 and self.Wt == 0.0:
             return Result(self.best_routes, self.D, 0, 0, True)
         lanes = int(LANES if lanes is None else lanes)
-        pool = [self] + [self.fork(int(self.rng.integers(1 << 31))) for _ in range(max(1, lanes) - 1)]
+        pool = [self] + [self.fork(self.rng.getrandbits(31)) for _ in range(max(1, lanes) - 1)]
         t0, tf = T0_REL * self.scale, TF_REL * self.scale
         start = clock()
         it, next_cull = 0, WINNERS
@@ -330,7 +400,7 @@ class RuinRecreate:
             elif len(pool) > 1 and WINNERS and frac >= next_cull:
                 next_cull += WINNERS
                 pool.sort(key=lambda x: x.best_key)      # the worst lane restarts from the best's
-                pool[-1] = pool[0].fork(int(self.rng.integers(1 << 31)))   # current state
+                pool[-1] = pool[0].fork(self.rng.getrandbits(31))   # current state
             temp = t0 * (tf / t0) ** frac
             for lane in pool:
                 it += 1

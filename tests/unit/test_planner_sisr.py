@@ -29,7 +29,7 @@ def test_internal_figures_match_the_evaluator(end):
     seen_late = seen_ok = 0
     for step in range(150):
         removed, _ = rr._ruin()
-        rr._recreate(removed, lam=[0.05, 1.0, 30.0][step % 3])
+        rr._recreate(removed, lam=[0.05, 1.0, 30.0, 1e4][step % 4])
         p = evaluate(inst, rr.routes, with_paths=False)
         assert sorted(x for r in rr.routes for x in r) == list(range(inst.n))
         assert float(rr.rdist.sum()) == pytest.approx(p.total_distance, abs=1e-6)
@@ -63,7 +63,7 @@ def test_cheapest_insertion_agrees_with_rescoring_every_place(end, monkeypatch):
                 rr.routes[m] = saved[m][:]
                 rr._refresh(m)
         rr.routes = [r[:] for r in saved]
-        rr.own[c] = -1
+        rr._unroute([c])
         m, q = rr._best_place(c, lam)
         assert costs[m, q] == pytest.approx(min(costs.values()), abs=1e-6)
 
