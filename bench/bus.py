@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import queue
 import statistics
@@ -38,6 +39,7 @@ import subprocess
 import sys
 import threading
 import time
+from dataclasses import replace
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
@@ -116,41 +118,67 @@ def bench_latency(agents: int, hz: float, seconds: float) -> list[tuple[str, int
 # ------------------------------------------------------------------------------------------------
 # 2. collaboration round with the real FSM
 
-def _estimator(uav: int):
-    """What a helper's agent does for a quote: predict.quote on its mission and progress (legs cached)."""
+AREA = 6000.0          # m: the side of the square the agents fly over (missions/stress.toml: 50 UAVs, 6 km)
+SPEED, ACCEL, DETECT, HANDLE, ASSESS, HANDOVER = 12.0, 3.0, 5.0, 10.0, 8.0, 2.0
+
+
+def base(uav: int) -> tuple[float, float]:
+    """Where agent `uav`'s part of the area is: the requester in the middle, the others seeded-uniform."""
+    if uav == 1:
+        return AREA / 2, AREA / 2
+    import random
+    rng = random.Random(1000 + uav)
+    return rng.uniform(0, AREA), rng.uniform(0, AREA)
+
+
+def _world(uav: int):
+    """An agent's UAV where it flies now, its profile and its own 6-target mission among 5 obstacles
+    (generous deadlines of its own, so only the requested work's deadline decides), around base(uav)."""
     import random
 
     from swarmlink.slackmeta import MissionSchedule, MissionVisit, TargetMeta, decode, encode
+    from vehicle_agent.predict import UavProfile
+
+    origin = (47.397742, 8.545594, 488.0)
+    rng = random.Random(uav)
+    bx, by = base(uav)
+    boxes = tuple(((bx + x, by + y, 0.0), (bx + x + 20.0, by + y + 20.0, 80.0))
+                  for x, y in ((60, 60), (300, 50), (200, 300), (400, 400), (50, 250)))
+    prof = UavProfile(uav=uav, cruise_speed=SPEED, max_accel=ACCEL, detect=DETECT, handle=HANDLE, assess=ASSESS,
+                      origin=origin, obstacles=boxes, handover_time=HANDOVER)
+    visits = []
+    for k in range(6):
+        pos = (bx + rng.uniform(120, 480), by + rng.uniform(120, 480), 30.0)
+        while any(lo[0] - 8 < pos[0] < hi[0] + 8 and lo[1] - 8 < pos[1] < hi[1] + 8 for lo, hi in boxes):
+            pos = (bx + rng.uniform(120, 480), by + rng.uniform(120, 480), 30.0)
+        meta = TargetMeta(target=uav * 100 + k, deadline=1e6, slack=0, latest_start=0, start=0, arrival=0)
+        visits.append(MissionVisit(meta=meta, position=pos, hold=23.0, path=(pos,)))
+    sched = decode(encode(MissionSchedule(start=(bx, by, 30.0), visits=tuple(visits)), origin), origin)
+    here = (bx + rng.uniform(0, 50), by + rng.uniform(0, 50), 30.0)          # clear of the boxes
+    return here, prof, sched
+
+
+def reach(uav: int) -> tuple:
+    """What the agent puts in its claims (VehicleAgent._publish_state does the same from telemetry)."""
+    return (*_world(uav)[0], SPEED, ACCEL, DETECT, HANDLE, ASSESS, HANDOVER)
+
+
+def _estimator(uav: int):
+    """What a helper's agent does for a quote: predict.quote on its mission and progress (legs cached),
+    the request's deadline taken as time left from now (the helper's mission clock starts at 0)."""
+    from dataclasses import replace
+
     from vehicle_agent.collab_fsm import Quote
-    from vehicle_agent.predict import Progress, UavProfile, quote
+    from vehicle_agent.predict import Progress, quote
 
     if os.environ.get("BUS_BENCH_QUOTE") == "fixed":      # --quote fixed: no flight model (earlier sessions' bench)
         return lambda req, now: Quote(finish=now + 5.0, detour=1.0)
-    origin = (47.397742, 8.545594, 488.0)
-    rng = random.Random(uav)
-    boxes = tuple(((x, y, 0.0), (x + 20.0, y + 20.0, 80.0)) for x, y in ((60, 60), (300, 50), (200, 300), (400, 400), (50, 250)))
-    prof = UavProfile(uav=uav, cruise_speed=12.0, max_accel=3.0, detect=5.0, handle=10.0, assess=8.0, origin=origin,
-                      obstacles=boxes)
-    visits = []
-    for k in range(6):
-        pos = (rng.uniform(120, 480), rng.uniform(120, 480), 30.0)
-        while any(lo[0] - 8 < pos[0] < hi[0] + 8 and lo[1] - 8 < pos[1] < hi[1] + 8 for lo, hi in boxes):
-            pos = (rng.uniform(120, 480), rng.uniform(120, 480), 30.0)
-        meta = TargetMeta(target=uav * 100 + k, deadline=1e6, slack=0, latest_start=0, start=0, arrival=0)
-        visits.append(MissionVisit(meta=meta, position=pos, hold=23.0, path=(pos,)))
-    sched = decode(encode(MissionSchedule(start=(0.0, 0.0, 30.0), visits=tuple(visits)), origin), origin)
-    here = (rng.uniform(0, 50), rng.uniform(0, 50), 30.0)          # clear of the boxes
+    here, prof, sched = _world(uav)
 
     def estimator(req, now):
-        q = quote(prof, sched, Progress(now=0.0, position=here, seq=2), replace_time(req), -5.0)
+        q = quote(prof, sched, Progress(now=0.0, position=here, seq=2), replace(req, deadline=req.deadline - now), -5.0)
         return None if q is None else Quote(finish=now + q[0], detour=q[1])
     return estimator
-
-
-def replace_time(req):
-    """The request on the helper's mission clock (the bench's rounds run on the monotonic clock)."""
-    from dataclasses import replace
-    return replace(req, deadline=1e6)
 
 
 class Group:
@@ -158,14 +186,17 @@ class Group:
     by their bus inboxes (Bus.on_mail, as an AgentPool runs agents), claims every 0.5 s. shared=False:
     each agent its own Zenoh client session (as separate vehicles have); True: one session for all,
     their inboxes through vehicle_agent.pool.SharedInboxes (as `swarm run` hosts its agents).
-    Agent 1 is the requester (owns one target per round); every other agent's estimator is the
-    agent's own (vehicle_agent.predict.quote on a 6-target mission among 5 obstacles, generous
-    deadlines, so the work fits); the helper's mission upload is not emulated (WorkInserted at once)."""
+    Agent 1 is the requester (owns one target per round, 100 m from it, due `left` s after the
+    request); every other agent's estimator is the agent's own (vehicle_agent.predict.quote on a
+    6-target mission among 5 obstacles around its place, see _world); each FSM is tapped by
+    swarmlink.record_fsm as the agents' are; the helper's mission upload is not emulated
+    (WorkInserted at once)."""
 
     def __init__(self, endpoint: str, ids: list[int], rounds: int, window: float, addressed: bool,
                  on_award=None, on_ack=None, helper_claims: bool = True, shared: bool = False):
-        from swarmlink.collab_messages import COLLAB_TYPES, HelpAward, HelpRequest, topic, topics
-        from vehicle_agent.collab_fsm import CollabFSM, Config, InsertWork, Owned, Transition, WorkInserted
+        from swarmlink.collab_messages import COLLAB_TYPES, HelpAward, HelpRequest, publish, topics
+        from swarmlink.record_fsm import tap
+        from vehicle_agent.collab_fsm import CollabFSM, Config, InsertWork, Owned, RemoveWork, Transition, WorkInserted
 
         cfg = Config(offer_window=window)
         self.ids, self.stop = ids, threading.Event()
@@ -179,11 +210,14 @@ class Group:
             self.buses = {u: Bus.open(BusConfig.client(endpoint), name=f"a{u}") for u in ids}
         self.locks = {u: threading.Lock() for u in ids}
 
-        targets = [Owned(1000 + r, 1, (100.0, 100.0, 30.0), deadline=1e9) for r in range(rounds)]
+        where = (AREA / 2 + 100.0, AREA / 2 + 100.0, 30.0)
+        targets = [Owned(1000 + r, 1, where, deadline=1e9) for r in range(rounds)]
         self.fsms = {u: CollabFSM(u, targets if u == 1 else [], _estimator(u), cfg, boot="b") for u in ids}
-        warm = HelpRequest("0.w.0", 0, 1, 7, (250.0, 250.0, 30.0), 1e9, 0)
+        self.reach = {u: reach(u) for u in ids}
+        warm = HelpRequest("0.w.0", 0, 1, 7, (*base(1), 30.0), 1e9, 0)
         for u in ids:          # each helper has quoted once before (its own route's legs are cached)
             self.fsms[u].estimator(warm, 0.0)
+            tap(self.fsms[u], self.buses[u], MISSION)       # its inputs on uav/<id>/fsm, as an agent's
 
         def run_out(u: int, out: list) -> None:
             for a in sorted(out, key=lambda m: isinstance(m, Transition)):   # as the agent: peers' first
@@ -195,11 +229,9 @@ class Group:
                             more = self.fsms[u].handle(WorkInserted(a.req_id, True), time.monotonic())
                         run_out(u, more)
                     continue
-                try:
-                    key = topic(a, MISSION)        # every message is published, transitions included
-                except TypeError:
-                    continue                       # a local action (RemoveWork): nothing to send
-                self.buses[u].publish(key, a, express=not isinstance(a, Transition))   # as the agent
+                if isinstance(a, RemoveWork):      # a local action: nothing to send
+                    continue
+                publish(self.buses[u], a, MISSION)   # as the agent: every message, transitions included
         self.run_out = run_out
 
         # as vehicle_agent.agent under an AgentPool (swarm run beyond 16 agents): the agents' inboxes
@@ -227,7 +259,7 @@ class Group:
                         run_out(u, out)
 
         for u, b in self.buses.items():
-            keys = K.collab_broadcast(MISSION) + (K.collab_inbox(MISSION, u),) if addressed else (K.collab_all(MISSION),)
+            keys = K.collab_agent(MISSION, u) if addressed else (K.collab_all(MISSION),)
             if u == 1 or helper_claims:                                     # claims: as agents do
                 keys += (K.all_claims(MISSION),)
             self.queues[u] = [b.inbox(kx, COLLAB_TYPES)[0] for kx in keys]
@@ -242,7 +274,7 @@ class Group:
             while not self.stop.is_set():
                 u = ids[j % len(ids)]
                 with self.locks[u]:
-                    c = self.fsms[u].claims(time.monotonic())
+                    c = self.fsms[u].claims(time.monotonic(), reach=self.reach[u])
                 for key in topics(c, MISSION):
                     self.buses[u].publish(key, c, droppable=True)
                 j += 1
@@ -328,7 +360,8 @@ def bench_rounds(n_agents: int, rounds: int, window: float, addressed: bool, pro
     g = Group(hubcfg.endpoint, [1] if procs else [1] + helpers, rounds, window, addressed,
               on_award=lambda t, now: awards.setdefault(t, now), on_ack=on_ack, helper_claims=helper_claims,
               shared=shared)
-    to_award, to_ack, offers = [], [], []
+    to_award, to_ack, offers, asked = [], [], [], []
+    left = float(os.environ.get("BUS_BENCH_LEFT", "120"))
     failed, t0s, cpu = 0, {}, []
     try:
         probing = threading.Event()
@@ -357,7 +390,11 @@ def bench_rounds(n_agents: int, rounds: int, window: float, addressed: bool, pro
             t0s[target] = t0 = time.monotonic()
             c0 = time.process_time()
             with g.locks[1]:
-                out = g.fsms[1].handle(Forecast(((target, 2e9, 0),)), t0)
+                fsm = g.fsms[1]
+                if math.isfinite(left):        # due `left` s from now (the helpers quote time left)
+                    fsm.owned[target] = replace(fsm.owned[target], deadline=t0 + left)
+                out = fsm.handle(Forecast(((target, 2e9, 0),)), t0)
+                asked.append(len(fsm._req.to) if fsm._req is not None else 0)
             g.run_out(1, out)
             if not done.wait(10.0) or target not in acks:
                 failed += 1
@@ -385,7 +422,7 @@ def bench_rounds(n_agents: int, rounds: int, window: float, addressed: bool, pro
             to_ack.append(acks[t] - t0)
             to_award.append(awards.get(t, acks[t]) - t0)
     return {"agents": n_agents, "addressed": addressed, "procs": procs, "rounds": len(to_ack), "failed": failed,
-            "offers": statistics.mean(offers or [0]), "award_p50": pct(to_award, 50), "award_p99": pct(to_award, 99),
+            "offers": statistics.mean(offers or [0]), "asked": statistics.mean(asked or [0]), "award_p50": pct(to_award, 50), "award_p99": pct(to_award, 99),
             "ack_p50": pct(to_ack, 50), "ack_p99": pct(to_ack, 99), "window": window,
             "cpu": statistics.median(cpu) if cpu and not procs else float("nan")}
 
@@ -403,11 +440,14 @@ def main() -> int:
                     help="helper processes per configuration (0: every agent in this process), comma-separated")
     ap.add_argument("--quote", choices=("agent", "fixed"), default="agent",
                     help="helpers' estimator: the agent's predict.quote, or a fixed answer (no flight model)")
+    ap.add_argument("--left", default="120",
+                    help="s from the request to the target's deadline; 'inf': no deadline, every peer is asked")
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--one", help=argparse.SUPPRESS)     # internal: N,addressed,rounds,window,procs,shared -> JSON
     ap.add_argument("--serve", help=argparse.SUPPRESS)   # internal: endpoint,ids...,rounds,window,addressed,claims,shared
     a = ap.parse_args()
     os.environ.setdefault("BUS_BENCH_QUOTE", a.quote)     # children inherit it
+    os.environ.setdefault("BUS_BENCH_LEFT", a.left)
     if a.one:
         n, addressed, rounds, window, procs, shared = a.one.split(",")
         print(json.dumps(bench_rounds(int(n), int(rounds), float(window), addressed == "1", int(procs), shared == "1")))
@@ -429,7 +469,9 @@ def main() -> int:
     print(f"Collaboration round (real CollabFSM, helper upload not emulated, quote {a.quote}; procs 0 = all agents "
           "in one Python process, else agent 1 alone and the helpers in that many processes; sessions: one "
           "per agent, or one per process shared through SharedInboxes as swarm run does)")
-    print(f"{'subscriptions':<15}{'agents':>7}{'procs':>6}{'sessions':>9}{'rounds':>7}{'offers':>7}{'req->award p50':>16}"
+    print(f"Agents spread over {AREA / 1000:g} km x {AREA / 1000:g} km (as missions/stress.toml), the target next to the "
+          f"requester in the middle, due {a.left} s after the request; asked: the candidates it addressed")
+    print(f"{'subscriptions':<15}{'agents':>7}{'procs':>6}{'sessions':>9}{'rounds':>7}{'asked':>6}{'offers':>7}{'req->award p50':>16}"
           f"{'p99':>8}{'req->ack p50':>14}{'p99':>8}{'cpu/round':>11}   (ms)")
     res["rounds"] = []
     sizes = [int(x) for x in a.agents.split(",")]
@@ -454,7 +496,7 @@ def main() -> int:
         if r["failed"] and not r["rounds"]:
             print(f"{head}      0   no round completed", flush=True)
             continue
-        print(f"{head}{str(r['rounds']) + '/' + str(r['rounds'] + r['failed']):>7}{r['offers']:>7.0f}"
+        print(f"{head}{str(r['rounds']) + '/' + str(r['rounds'] + r['failed']):>7}{r['asked']:>6.0f}{r['offers']:>7.0f}"
               f"{1e3 * r['award_p50']:>16.2f}{1e3 * r['award_p99']:>8.2f}"
               f"{1e3 * r['ack_p50']:>14.2f}{1e3 * r['ack_p99']:>8.2f}{1e3 * r.get('cpu', float('nan')):>11.1f}", flush=True)
     if a.json:

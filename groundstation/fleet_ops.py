@@ -30,6 +30,7 @@ class Operator:
         self.inboxes = []
         for key, types in ((bus_keys.collab_all(m), COLLAB_TYPES),
                            (f"{bus_keys.mission_prefix(m)}/uav/*/event", COLLAB_TYPES),
+                           (bus_keys.all_claims(m), COLLAB_TYPES),
                            (bus_keys.all_states(m), (UavState,)),
                            (bus_keys.gcs(m, "command", "*"), (GcsCommand,))):
             q, s = bus.inbox(key, types)

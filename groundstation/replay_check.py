@@ -182,6 +182,17 @@ def _unbig(x: float) -> float:
     return math.copysign(math.inf, x) if abs(x) >= BIG else x
 
 
+def _reach(d: dict) -> dict:
+    """FsmInput.reach (str(peer) -> 9 numbers or None) as CollabFSM._reach holds it."""
+    out = {}
+    for k, v in d.items():
+        if v is not None and (not isinstance(v, list) or len(v) != 9 or
+                              not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v)):
+            raise ValueError(f"a peer's reach is not 9 numbers: {v!r}")
+        out[int(k)] = None if v is None else tuple(float(x) for x in v)
+    return out
+
+
 def _referenced(msg: dict, index: dict) -> Any:
     """The recorded bus message an input record points at (its type and identifying fields)."""
     from swarmlink.record_fsm import IDENTITY
@@ -236,6 +247,8 @@ def _exact(u: int, batches: list[Any], transitions: list[Any], index: dict, res:
                     fsm._peers.update(m.peers)
                     for g in m.peers_gone:
                         fsm._peers.pop(g, None)
+                if m.reach:                         # where they were, as the live FSM chose whom to ask
+                    fsm._reach.update(_reach(m.reach))
                 if m.kind == "poll":
                     out = fsm.poll(m.now)
                 else:
@@ -376,8 +389,12 @@ def _reconstructed(rec: Recording, samples: list[tuple[int, str, Any]], uavs: li
                 elif m.event in ("inserted", "insert_failed"):
                     feed(WorkInserted(m.req_id, m.event == "inserted"), now)
                 continue
-            heard = key.startswith(inbox) or any(key.startswith(p[:-1]) for p in bus_keys.collab_broadcast(mission)) \
-                or (key.endswith("/event") and isinstance(m, Claims))
+            # a request or award naming its addressees reached only them (in their inboxes; a second
+            # copy, off the broadcast key, is a duplicate the protocol ignores)
+            named = isinstance(m, (HelpRequest, HelpAward)) and bool(m.to) and u not in m.to
+            heard = key.startswith(inbox) or (not named and any(key.startswith(p[:-1])
+                                                                for p in bus_keys.collab_broadcast(mission))) \
+                or (key.endswith(("/event", "/claims")) and isinstance(m, Claims))
             if not heard:
                 continue
             take(fsm.poll(now))

@@ -1,11 +1,10 @@
 """The Zenoh key space, in one place so every side (ground station, agents, recorder) agrees.
 
     swarm/<mission>/uav/<id>/state            UavState, each agent ~1-5 Hz
-    swarm/<mission>/uav/<id>/event            agent events: FSM transitions, claims (read by the
-                                              ground station and `swarm replay --check`)
-    swarm/<mission>/uav/<id>/claims           the same claims again, alone: what agents subscribe to
-                                              (uav/*/event would make every agent decode every
-                                              peer's transitions, N^2 per collaboration round)
+    swarm/<mission>/uav/<id>/event            FSM transitions (read by the ground station and
+                                              `swarm replay --check`, not by agents: N^2 per round)
+    swarm/<mission>/uav/<id>/claims           Claims, ~2 Hz: what agents, the ground station and
+                                              the checks read to know who owns what and who is live
     swarm/<mission>/collab/request/<req>      CollabRequest (<req> = request id)
     swarm/<mission>/collab/offer/<req>/<id>   CollabOffer from helper <id>
     swarm/<mission>/collab/award/<req>        CollabAward
@@ -16,10 +15,12 @@
                                               ("<uav>.<boot>.<n>"), so a key ACL can allow UAV k
                                               exactly swarm/*/collab/{request,award,done}/k.$*
     swarm/<mission>/collab/to/<uav>/<kind>/<req>/<from>
-                                              offers, declines and acks addressed to one UAV (collab_to),
-                                              so a requester's inbox (collab_inbox) is all it needs:
-                                              with collab/** every agent decodes every peer's offer,
-                                              N^2 deliveries per round (see bench/bus.py)
+                                              requests and awards to the UAVs they name (the
+                                              candidates asked, the offerers answered), offers,
+                                              declines and acks to the requester: addressed to one
+                                              UAV (collab_to), so that UAV's inbox (collab_inbox)
+                                              is all it needs: with collab/** every agent decodes
+                                              every peer's messages, N^2 per round (bench/bus.py)
     swarm/<mission>/gcs/plan                  GcsPlan
     swarm/<mission>/gcs/command/<id>          GcsCommand to UAV <id> (0 = all)
     swarm/<mission>/gcs/status                GcsStatus
@@ -86,8 +87,8 @@ def collab(mission: str, kind: str, request_id: str = "*", uav: int | str | None
 
 def collab_to(mission: str, to: int | str, kind: str, request_id: str, uav: int | str) -> str:
     """A point-to-point collaboration message (offer, decline or ack) addressed to UAV `to`."""
-    if kind not in ("offer", "decline", "ack"):
-        raise ValueError(f"only offers, declines and acks are addressed, not {kind!r}")
+    if kind not in ("request", "offer", "decline", "award", "ack"):
+        raise ValueError(f"only requests, offers, declines, awards and acks are addressed, not {kind!r}")
     return f"{mission_prefix(mission)}/collab/to/{chunk(to)}/{kind}/{chunk(request_id)}/{chunk(uav)}"
 
 
@@ -102,9 +103,18 @@ def collab_inbox(mission: str, uav: int | str) -> str:
 
 
 def collab_broadcast(mission: str) -> tuple[str, ...]:
-    """What every agent hears: requests, awards, done (not other agents' offers and acks)."""
+    """Every broadcast collaboration key: requests, awards, done (what the ground station reads)."""
     p = f"{mission_prefix(mission)}/collab"
     return (f"{p}/request/*", f"{p}/award/*", f"{p}/done/*")
+
+
+def collab_agent(mission: str, uav: int | str) -> tuple[str, ...]:
+    """What an agent hears of the collaboration: its inbox (requests it is asked, awards of offers
+    it made, answers to its own requests), every done report, and the ground station's requests and
+    awards (requester 0, whose request ids start "0."). Peers' requests and awards to others never
+    reach it."""
+    p = f"{mission_prefix(mission)}/collab"
+    return (collab_inbox(mission, uav), f"{p}/done/*", f"{p}/request/0.$*", f"{p}/award/0.$*")
 
 
 def collab_all(mission: str) -> str:

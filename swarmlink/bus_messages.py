@@ -6,7 +6,9 @@ input: it raises only `DecodeError`, which the `Bus` counts and drops.
 
 Wire form (one JSON object): {"type": "<name>", "v": <version>, <field>: <value>, ...}.
 Extra fields are rejected (a typo is a bug, not an extension): bump the version instead.
-Other packages add their own types with the `@message("name", version)` decorator.
+Other packages add their own types with the `@message("name", version)` decorator. Stacked
+decorators of one class register older versions it still reads (fields they lack take their
+defaults); it is encoded as the newest.
 """
 from __future__ import annotations
 
@@ -55,9 +57,11 @@ def message(name: str, version: int = 1) -> Callable[[type[T]], type[T]]:
             fs.append((f.name, hints[f.name], required))
         spec = _Spec(cls, name, version, tuple(fs), tuple((n, _compile(h), r) for n, h, r in fs))
         _REGISTRY[(name, version)] = spec
-        _BY_CLASS[cls] = spec
-        cls.TYPE = name          # type: ignore[attr-defined]
-        cls.VERSION = version    # type: ignore[attr-defined]
+        prev = _BY_CLASS.get(cls)
+        if prev is None or version > prev.version:   # one class may also read older versions: the
+            _BY_CLASS[cls] = spec                     # newest is what it is encoded as
+            cls.TYPE = name          # type: ignore[attr-defined]
+            cls.VERSION = version    # type: ignore[attr-defined]
         return cls
 
     return wrap

@@ -14,7 +14,8 @@ ingress "put" checked per key expression; every identity may subscribe to swarm/
              swarm/*/uav/0/**, swarm/*/collab/request/0.$*, swarm/*/collab/award/0.$*
                                                          (it offers added targets to the swarm as UAV 0)
   operator   swarm/*/gcs/command/**
-  uav-<k>    swarm/*/uav/<k>/**, swarm/*/collab/to/*/*/*/<k> (its offers and acks),
+  uav-<k>    swarm/*/uav/<k>/**, swarm/*/collab/to/*/*/*/<k> (what it addresses to one peer: offers,
+             declines, acks, and the copies of its requests and awards for the peers they name),
              swarm/*/collab/request/<k>.$*, swarm/*/collab/award/<k>.$* (request ids start "<k>."),
              swarm/*/collab/done/<k>.$* (its done/skipped reports: the key names the publisher)
   observer   nothing

@@ -7,20 +7,27 @@ mission's slack metadata as its version) and every agent periodically publishes 
 vanished peers resolve to one owner: the highest (epoch, uav id) claim wins.
 
 Times are mission seconds of the sender's clock; activities are slackmeta masks
-(1 detect | 2 handle | 4 assess). Keys: `topic(msg, mission)` (swarmlink.bus_keys layout): requests,
+(1 detect | 2 handle | 4 assess). Keys: `topics(msg, mission)` (swarmlink.bus_keys layout): requests,
 awards and done on broadcast keys whose last chunk starts with the sender's UAV id (so a per-UAV
-key ACL can say who may publish them), offers, declines and acks addressed to the requester's
-inbox, claims and transitions on the sender's uav/<id>/event key, claims also on uav/<id>/claims (`topics`).
+key ACL can say who may publish them) - what the ground station and the recorder read; requests and
+awards also addressed to each UAV in their `to` (the candidates the requester asked, the offerers it
+answers), the only copies agents hear (they listen on the broadcast keys only to the ground station,
+requester 0); offers, declines and acks addressed to the requester's inbox; claims on uav/<id>/claims,
+transitions on uav/<id>/event.
+
+Version 2 of help_request, help_award and claims added `to` / `reach`; version 1 payloads (older
+recordings) still decode, the new fields at their defaults.
 """
 from __future__ import annotations
 
 from swarmlink import bus_keys
-from swarmlink.bus_messages import message
+from swarmlink.bus_messages import encode, message
 
 Vec3 = tuple[float, float, float]
 
 
 @message("help_request", 1)
+@message("help_request", 2)
 class HelpRequest:
     """A UAV at risk asks its peers to take over (the remaining activities of) one target."""
     req_id: str
@@ -32,6 +39,7 @@ class HelpRequest:
     epoch: int                    # the requester's current ownership epoch of the target
     round: int = 1
     time: float = 0.0
+    to: tuple[int, ...] = ()      # the peers asked (those that might fit, see CollabFSM); () = anyone
 
 
 @message("help_offer", 1)
@@ -61,6 +69,7 @@ class HelpDecline:
 
 
 @message("help_award", 1)
+@message("help_award", 2)
 class HelpAward:
     """The requester gives the work to one helper, at a new epoch; resent until acknowledged."""
     req_id: str
@@ -72,6 +81,7 @@ class HelpAward:
     position: tuple[float, float, float]
     deadline: float
     time: float = 0.0
+    to: tuple[int, ...] = ()      # who it is sent to: every offerer (the others' offers are void), then the helper
 
 
 @message("help_ack", 1)
@@ -109,6 +119,7 @@ class TargetSkipped:
 
 
 @message("claims", 1)
+@message("claims", 2)
 class Claims:
     """Periodic: what this agent owns ((target, epoch) pairs) and has closed (done or skipped), and,
     for work it took over, from whom and what it is - (target, epoch, previous owner, activities,
@@ -120,6 +131,7 @@ class Claims:
     taken: tuple[tuple[int, int, int, int, float, float, float, float], ...] = ()
     given: tuple[tuple[int, int, int, int, float, float, float, float], ...] = ()
     relayed: tuple[tuple[int, int, int, int, int, float, float, float, float], ...] = ()
+    reach: tuple[float, float, float, float, float, float, float, float, float] | None = None
 
 
 # Claims.given: (target, epoch, helper, activities, x, y, z, deadline) - work this agent handed over
@@ -128,6 +140,9 @@ class Claims:
 # longer hears (silent for peer_dead_after), repeated for the previous owner: if it restarted after
 # the helper vanished - maybe before the helper ever published its claims - it has no other way to
 # learn that the work it gave away is orphaned (see CollabFSM._on_claims).
+# Claims.reach: (x, y, z, cruise speed, max accel, detect, handle, assess, handover time) - where the
+# UAV is and how fast it can get anywhere and work there: a requester asks only the peers whose
+# straight flight from there could still finish the work by the deadline (CollabFSM.candidates).
 
 
 @message("fsm_transition", 1)
@@ -160,15 +175,30 @@ def topic(msg, mission: str) -> str:
         return bus_keys.collab_to(mission, msg.requester, "ack", msg.req_id, msg.helper)
     if isinstance(msg, (TargetDone, TargetSkipped)):
         return bus_keys.collab_done(mission, msg.uav, msg.target)
-    if isinstance(msg, (Claims, Transition)):
+    if isinstance(msg, Claims):
+        return bus_keys.uav_claims(mission, msg.uav)
+    if isinstance(msg, Transition):
         return bus_keys.uav_event(mission, msg.uav)
     raise TypeError(f"{type(msg).__name__} is not a collaboration message")
 
 
 def topics(msg, mission: str) -> tuple[str, ...]:
-    """Every key a collaboration message is published on: Claims go to uav/<id>/claims too, the key
-    agents subscribe to (bus_keys.all_claims), besides uav/<id>/event where the ground station and
-    the recorder's checks read them."""
-    if isinstance(msg, Claims):
-        return bus_keys.uav_claims(mission, msg.uav), topic(msg, mission)
-    return (topic(msg, mission),)
+    """Every key a collaboration message is published on: requests and awards on their broadcast key
+    (the record, the ground station) and in the inbox of each UAV in `to` (what agents hear)."""
+    if isinstance(msg, HelpRequest):
+        kind, frm = "request", msg.requester
+    elif isinstance(msg, HelpAward):
+        kind, frm = "award", msg.requester
+    else:
+        return (topic(msg, mission),)
+    return (topic(msg, mission),) + tuple(bus_keys.collab_to(mission, u, kind, msg.req_id, frm)
+                                          for u in msg.to if u != frm)
+
+
+def publish(bus, msg, mission: str) -> None:
+    """Put a collaboration message on every key of `topics` (encoded once). Transitions, which only
+    the record reads, may be batched by Zenoh (express=False); what a peer waits for goes at once."""
+    data = encode(msg)
+    express = not isinstance(msg, Transition)
+    for key in topics(msg, mission):
+        bus.publish_raw(key, data, express=express)

@@ -72,6 +72,7 @@ class FsmInput:
     quotes: tuple[tuple[float, float] | None, ...] = ()
     peers: tuple[tuple[int, float], ...] = ()     # last heard, changed since the previous record (see _peers_delta)
     peers_gone: tuple[int, ...] = ()
+    reach: dict = field(default_factory=dict)     # str(peer) -> its Claims.reach (or None), changed since the last one
     ends: tuple[tuple[int, float, int], ...] = ()
     req_id: str = ""
     ok: bool = False
@@ -134,7 +135,7 @@ def _finite(x: float) -> float:
     return x if math.isfinite(x) else math.copysign(BIG, x) if not math.isnan(x) else BIG
 
 
-_SKIP = frozenset({"estimator", "handle", "poll", "cfg", "_out", "_peers", "forecast", "_watch"})
+_SKIP = frozenset({"estimator", "handle", "poll", "cfg", "_out", "_peers", "_reach", "forecast", "_watch"})
 _SCALARS = (int, float, str, bool, type(None))
 PEER_STATES = ("requesting",)             # the states whose inputs read when peers were last heard
 FORECAST_STATES = ("requesting", "awarding")   # the states that read the forecast (offers, retries)
@@ -225,6 +226,7 @@ class FsmTap:
         self._last = self._mark(fsm)          # the FSM changes only in handle/poll: the last mark is "before"
         self._peer_states = _members(fsm, PEER_STATES)
         self._mirror: dict = dict(self._live_peers())   # peers last heard, as the re-run FSM holds them
+        self._reach_mirror: dict = dict(self._reach())
         self._cfg = _config(fsm)
         self._handle, self._poll, self._estimator = fsm.handle, fsm.poll, fsm.estimator
         fsm.handle, fsm.poll, fsm.estimator = self.handle, self.poll, self.estimate
@@ -271,6 +273,20 @@ class FsmTap:
         p = getattr(self.fsm, "_peers", None)
         return p if isinstance(p, dict) else {}
 
+    def _reach(self) -> dict:
+        r = getattr(self.fsm, "_reach", None)
+        return r if isinstance(r, dict) else {}
+
+    def _reach_delta(self) -> dict:
+        """The peers' reach a request was chosen by (CollabFSM.candidates): every value that differs
+        from what the re-run holds. Only inputs that send a request read it (peers move: it changes
+        with every claims sample, which are not recorded)."""
+        live = self._reach()
+        delta = {str(int(u)): (None if r is None else [float(x) for x in r])
+                 for u, r in live.items() if self._reach_mirror.get(u, _UNHEARD) != r}
+        self._reach_mirror = dict(live)
+        return delta
+
     def _peers_delta(self, event: Any, heard: Any) -> tuple[tuple, tuple]:
         """What the re-run FSM must set in its peers-last-heard before this input so it sees what
         the live one saw: every value that differs from the mirror (what the re-run holds). Claims
@@ -294,14 +310,21 @@ class FsmTap:
                 self._cfg = cfg
                 self._add(FsmConfig(config=changed))
             e = entry()
+            if any(type(a).__name__ == "HelpRequest" for a in out):   # chose whom to ask: read peers
+                reads = True
+                reach = self._reach_delta()
+                if reach:
+                    e = dataclasses.replace(e, reach=reach)
             if reads:
                 delta, gone = self._peers_delta(event, heard)
                 if delta or gone:
                     e = dataclasses.replace(e, peers=delta, peers_gone=gone)
             if event is not None and type(event).__name__ == "Claims":   # the re-run sets it too
-                p = self._live_peers()
+                p, r = self._live_peers(), self._reach()
                 if event.uav in p:
                     self._mirror[event.uav] = p[event.uav]
+                if event.uav in r:
+                    self._reach_mirror[event.uav] = r[event.uav]
             self._add(e)
             decided = any(type(a).__name__ == "Transition" for a in out)
             if decided or len(self._pending) >= self.max_entries or self.wall() - self._since >= self.max_age:

@@ -29,7 +29,7 @@ from typing import Any
 from swarmlink import bus_keys
 from swarmlink.bus import Bus
 from swarmlink.bus_messages import GcsPlan, UavState
-from swarmlink.collab_messages import COLLAB_TYPES, Claims, Transition, topic, topics
+from swarmlink.collab_messages import COLLAB_TYPES, Claims, Transition, publish, topics
 from swarmlink.geo import geodetic_to_enu
 from swarmlink.mavlink.items import mavlink
 from swarmlink.mavlink.link import Link
@@ -77,9 +77,8 @@ class VehicleAgent(AutopilotMission):
         self._stalled_since: float | None = None
         self.autopilot = (self.uav, autopilot_compid)
         self.link_ok = False                   # autopilot heard within Link.lost_after
-        keys = [(k, COLLAB_TYPES) for k in bus_keys.collab_broadcast(self.mission)] + [
-            (bus_keys.collab_inbox(self.mission, self.uav), COLLAB_TYPES),
-            (bus_keys.all_claims(self.mission), (Claims,)),    # not uav/*/event: peers' transitions are N^2
+        keys = [(k, COLLAB_TYPES) for k in bus_keys.collab_agent(self.mission, self.uav)] + [
+            (bus_keys.all_claims(self.mission), (Claims,)),
             (bus_keys.gcs(self.mission, "plan"), (GcsPlan,)),
             (bus_keys.all_states(self.mission), (UavState,))]
         pairs = [bus.inbox(k, types) for k, types in keys]
@@ -319,7 +318,8 @@ class VehicleAgent(AutopilotMission):
         c, x = self.cfg, self.rate
         return replace(c, award_retry=max(c.award_retry, 0.05 * x), offer_valid=max(c.offer_valid, 2.0 * x),
                        award_timeout=max(c.award_timeout, 3.0 * x), insert_timeout=max(c.insert_timeout, 10.0 * x),
-                       peer_dead_after=max(c.peer_dead_after, 1.5 * x), offer_window=max(c.offer_window, 0.15 * x))
+                       peer_dead_after=max(c.peer_dead_after, 1.5 * x), offer_window=max(c.offer_window, 0.15 * x),
+                       reach_slack=max(c.reach_slack, 0.2 * x))
 
     def _watch_stall(self, speed: float) -> None:
         """Stuck while it should be flying to a target (e.g. avoiding something): time it."""
@@ -409,7 +409,7 @@ class VehicleAgent(AutopilotMission):
                 self.transitions.append(m)
                 log.info("agent %s: %s -> %s (%s) target %s %s", self.uav, m.source, m.dest, m.event, m.target, m.note)
             try:
-                self.bus.publish(topic(m, self.mission), m, express=not isinstance(m, Transition))
+                publish(self.bus, m, self.mission)      # a request or award: to each UAV it names too
             except Exception as e:                              # a closed bus at shutdown
                 log.debug("agent %s: publish failed: %s", self.uav, e)
 
@@ -421,7 +421,9 @@ class VehicleAgent(AutopilotMission):
         st = UavState(uav=self.uav, time=now, position=tuple(self.position or s.start), mode=self.fsm.state.value,
                       current_target=cur.target if cur else None, remaining=tuple(t for t, _, _ in ends),
                       predicted_end=ends[0][1] if ends else None, slack=slack, seq=max(self.seq, 0))
-        claims: Claims = self.fsm.claims(now)
+        p = self.p
+        claims: Claims = self.fsm.claims(now, reach=(*map(float, self.position or s.start), p.cruise_speed, p.max_accel,
+                                                     p.detect, p.handle, p.assess, p.handover_time))
         try:
             self.bus.publish(bus_keys.uav_state(self.mission, self.uav), st, droppable=True)
             for key in topics(claims, self.mission):

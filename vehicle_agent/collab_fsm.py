@@ -7,8 +7,10 @@ It knows nothing of Zenoh, MAVLink or threads; like h11's _state.py every (state
 accepts is a row of TRANSITIONS below, and any other pair raises CollabProtocolError.
 
 Roles. As a requester: on a Forecast whose predicted end of an owned target passes its deadline,
-ask for help with the remaining activities (REQUESTING), collect offers until every live peer
-(heard in claims within `peer_dead_after`) has answered - an offer or a decline - or for at most
+ask for help with the remaining activities (REQUESTING) - only the candidates (paper: SetC_k): live
+peers (heard in claims within `peer_dead_after`) whose straight flight from where their claims put
+them could still finish the work by the deadline (`candidates`; no candidate: the policy at once) -
+collect offers until every candidate has answered - an offer or a decline - or for at most
 `offer_window`, award the best (AWARDING) and resend the award until the helper answers; accepted -> drop the work and
 watch the helper until the target is done; refused or silent -> take the target back and retry a
 new round, up to `max_rounds`, then apply the policy (continue late - and ask again after
@@ -33,7 +35,7 @@ from typing import Iterable
 from swarmlink.collab_messages import (Claims, HelpAck, HelpAward, HelpDecline, HelpOffer, HelpRequest,
                                        TargetDone, TargetSkipped, Transition)
 from vehicle_agent.collab_types import (Config, Estimator, Forecast, InsertWork, Owned, Quote,  # noqa: F401
-                                        RemoveWork, Vec3, WorkFinished, WorkInserted)
+                                        RemoveWork, Vec3, WorkFinished, WorkInserted, earliest_finish)
 
 
 class State(str, Enum):
@@ -105,6 +107,7 @@ class CollabFSM:
         self.requests = self.granted = 0     # counters for reports
         self._n = 0
         self._peers: dict[int, float] = {}
+        self._reach: dict[int, tuple | None] = {}    # peer -> Claims.reach it last sent
         self._watch: dict[int, _Watch] = {}
         self._seen_taken: dict[int, tuple] = {}  # target -> (helper, *taken entry): handovers peers announced,
                                                  # relayed to the previous owner once the helper is silent
@@ -148,7 +151,9 @@ class CollabFSM:
                 self._unreported.clear()
         return self._flush()
 
-    def claims(self, now: float) -> Claims:
+    def claims(self, now: float, reach: tuple | None = None) -> Claims:
+        """What this agent publishes every ~0.5 s. reach: (x, y, z, cruise speed, max accel, detect,
+        handle, assess, handover time) of its UAV now, so requesters ask it only when it might fit."""
         taken = tuple((t, o.epoch, self.taken_from[t], o.activities, *map(float, o.position), float(o.deadline))
                       for t, o in sorted(self.owned.items()) if t in self.taken_from)
         given = tuple((t, w.epoch, w.helper, w.owned.activities, *map(float, w.owned.position),
@@ -157,7 +162,8 @@ class CollabFSM:
         relayed = tuple(e for t, e in sorted(self._seen_taken.items())
                         if now - self._peers.get(e[0], -float("inf")) > dead and t not in self.closed)
         return Claims(uav=self.uav, owned=tuple(sorted((t, o.epoch) for t, o in self.owned.items())),
-                      closed=tuple(sorted(self.closed)), time=now, taken=taken, given=given, relayed=relayed)
+                      closed=tuple(sorted(self.closed)), time=now, taken=taken, given=given, relayed=relayed,
+                      reach=None if reach is None else tuple(map(float, reach)))
 
     # -- helpers -----------------------------------------------------------------------------
     def _flush(self) -> list:
@@ -193,6 +199,7 @@ class CollabFSM:
         if c.uav == self.uav:
             return
         self._peers[c.uav] = now
+        self._reach[c.uav] = c.reach
         claimed = dict(c.owned)
         if self.state is AW and c.uav == self._award.helper and claimed.get(self._award.target, -1) >= self._award.epoch:
             self._handed_over(now, "claims")
@@ -276,15 +283,30 @@ class CollabFSM:
     def _request(self, o: Owned, activities: int, rnd: int, now: float) -> None:
         self._n += 1
         self.requests += 1
+        live = self.live_peers(now)
+        to = self.candidates(o.position, activities, o.deadline, now, live)
         self._req = HelpRequest(req_id=f"{self.uav}.{self.boot}.{self._n}", requester=self.uav, target=o.target,
                                 activities=activities, position=o.position, deadline=o.deadline, epoch=o.epoch,
-                                round=rnd, time=now)
+                                round=rnd, time=now, to=tuple(sorted(to)))
         self._offers, self._answered, self._busy = {}, set(), set()
         self._timer = now + self.cfg.offer_window
         self._goto(RQ, "at_risk" if rnd == 1 else "retry", now, o.target, self._req.req_id,
                    f"predicted end {self.forecast.get(o.target, (0,))[0]:.1f}, deadline {o.deadline:.1f}"
-                   f"{f', margin {-self.cfg.risk_margin:g}' if self.cfg.risk_margin else ''}")
+                   f"{f', margin {-self.cfg.risk_margin:g}' if self.cfg.risk_margin else ''}"
+                   f"{f', asks {len(to)} of {len(live)} peers' if live else ''}")
         self._out.append(self._req)
+        if live and not to:                      # nobody could make it: no round to wait for
+            self._req = replace(self._req, round=self.cfg.max_rounds)
+            self._next_round(now, "no_candidate")
+
+    def candidates(self, position: Vec3, activities: int, deadline: float, now: float,
+                   live: set[int] | None = None) -> set[int]:
+        """The live peers that might finish the work by the deadline (collab_types.earliest_finish;
+        peers whose claims carry no reach are always asked)."""
+        live = self.live_peers(now) if live is None else live
+        slack = self.cfg.reach_slack
+        return {u for u in live if self._reach.get(u) is None or earliest_finish(
+            self._reach[u], position, activities, now - self._peers[u] + slack) + now <= deadline}
 
     def _collect_offer(self, m: HelpOffer, now: float) -> None:
         if m.req_id != self._req.req_id or m.requester != self.uav:
@@ -306,6 +328,8 @@ class CollabFSM:
         round comes when that peer may be free again (not a burst of rounds it must decline too)."""
         self._answered.add(peer)
         live = self.live_peers(now)
+        if self._req.to:
+            live &= set(self._req.to)
         if live and live <= self._answered and (self._offers or not self._busy & live):
             self._offers_closed(now)
 
@@ -325,7 +349,7 @@ class CollabFSM:
         best = min(self._offers.values(), key=lambda m: (m.finish, m.detour, m.helper))
         self._award = HelpAward(req_id=r.req_id, requester=self.uav, helper=best.helper, target=r.target,
                                 epoch=o.epoch + 1, activities=r.activities, position=r.position,
-                                deadline=r.deadline, time=now)
+                                deadline=r.deadline, time=now, to=tuple(sorted(self._offers)))
         self._timer, self._until = now + self.cfg.award_retry, now + self.cfg.award_timeout
         self._goto(AW, "award", now, r.target, r.req_id, f"helper {best.helper} of {len(self._offers)} offers"
                    f"{'' if now >= self._timer else ', all live peers answered'}")
@@ -336,7 +360,7 @@ class CollabFSM:
             self._take_back(now, "award_timeout")
             return
         self._timer = now + self.cfg.award_retry
-        self._out.append(replace(self._award, time=now))
+        self._out.append(replace(self._award, time=now, to=(self._award.helper,)))
 
     def _on_ack(self, m: HelpAck, now: float) -> None:
         a = self._award
@@ -389,12 +413,16 @@ class CollabFSM:
         self._out.append(HelpDecline(req_id=m.req_id, helper=self.uav, requester=m.requester, target=m.target,
                                      reason=reason, time=now))
 
+    def _asked(self, m: HelpRequest) -> bool:
+        """Not its own, and addressed to it (a copy meant for other candidates is none of its business)."""
+        return m.requester != self.uav and (not m.to or self.uav in m.to)
+
     def _decline_busy(self, m: HelpRequest, now: float) -> None:
-        if m.requester != self.uav:
+        if self._asked(m):
             self._decline(m, now, "busy")
 
     def _consider_request(self, m: HelpRequest, now: float) -> None:
-        if m.requester == self.uav:
+        if not self._asked(m):
             return
         if m.target in self.owned or m.target in self.closed or m.req_id in self._decisions:
             self._decline(m, now, "owned" if m.target in self.owned else "closed" if m.target in self.closed
@@ -414,7 +442,7 @@ class CollabFSM:
     def _repeat_offer(self, m: HelpRequest, now: float) -> None:
         if m.req_id == self._offer.req_id:
             self._out.append(replace(self._offer, time=now))
-        elif m.requester != self.uav:
+        elif self._asked(m):
             self._decline(m, now, "busy")
 
     def _on_award(self, m: HelpAward, now: float) -> None:

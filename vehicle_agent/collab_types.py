@@ -5,11 +5,13 @@ collab_fsm re-exports every name.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Callable
 
 from swarmlink.collab_messages import HelpRequest
-from swarmlink.slackmeta import ALL_ACTIVITIES
+from swarmlink.flightmodel import leg_time
+from swarmlink.slackmeta import ALL_ACTIVITIES, ASSESS, DETECT, HANDLE
 
 Vec3 = tuple[float, float, float]
 
@@ -27,6 +29,8 @@ class Config:
     risk_margin: float = -5.0     # s added to a planned target's deadline for "at risk" (< 0: ask early,
                                   # a margin for prediction error; helpers keep their own deadlines by it too);
                                   # work taken over from a peer is at risk only past its deadline
+    reach_slack: float = 2.0      # s of flight added to a peer's reach (its claims' age, clock offsets): a
+                                  # peer is asked only if it might finish by the deadline (CollabFSM.candidates)
     policy: str = "continue"      # with no help: continue (late) | skip (leave it, report)
     collaborate: bool = True      # False (--no-collab): never ask for help
 
@@ -93,3 +97,19 @@ class RemoveWork:
 
 
 Estimator = Callable[[HelpRequest, float], "Quote | None"]
+
+
+def earliest_finish(reach: tuple, position: Vec3, activities: int, age: float) -> float:
+    """A lower bound, in s from now, on when the UAV of this Claims.reach - (x, y, z, cruise speed,
+    max accel, detect, handle, assess, handover time), sent `age` s ago - could finish the work at
+    `position`: a helper's quote (predict.best_insertion) is never earlier than flying straight
+    from where it is, rest to rest, at its cruise speed (its legs go round obstacles and stop at
+    corners; rest-to-rest leg times are subadditive), then working; meanwhile it may have come
+    closer by speed x age. 0 for a reach it cannot read (such a peer is always asked)."""
+    x, y, z, speed, accel, det, han, ass, hand = reach
+    if not (speed > 0 and accel > 0):
+        return 0.0
+    work = (det if activities & DETECT else 0.0) + (han if activities & HANDLE else 0.0) + \
+        (ass if activities & ASSESS else 0.0) + hand
+    d = math.dist((x, y, z), position) - speed * max(0.0, age)
+    return leg_time(max(0.0, d), speed, accel) + max(0.0, work)

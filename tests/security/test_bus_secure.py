@@ -141,10 +141,13 @@ def test_agent_publishes_only_as_its_own_uav(secure):
     from swarmlink.collab_messages import HelpRequest
     msg = HelpRequest(req_id="2.abc.1", requester=2, target=5, activities=3, position=(0.0, 0.0, 30.0),
                       deadline=100.0, epoch=1)
-    got = publish_all_as(d, ep, q, "uav-1", [req_other, offer_other, done_other, req_own, done_own], msg,
-                         until={req_own, done_own})
-    assert req_own in got and done_own in got, got
-    assert req_other not in got and offer_other not in got and done_other not in got, got
+    # requests and awards addressed to a candidate name their sender last, as offers do
+    to_own = bus_keys.collab_to(MISSION, 3, "request", "1.abc.1", 1)
+    to_other = bus_keys.collab_to(MISSION, 3, "award", "2.abc.1", 2)
+    got = publish_all_as(d, ep, q, "uav-1", [req_other, offer_other, done_other, to_other, req_own, done_own, to_own],
+                         msg, until={req_own, done_own, to_own})
+    assert req_own in got and done_own in got and to_own in got, got
+    assert req_other not in got and offer_other not in got and done_other not in got and to_other not in got, got
 
 
 def test_ground_station_offers_as_requester_zero_only(secure):

@@ -1,6 +1,8 @@
 """Strict decoding of bus messages: every bad payload is a DecodeError with a reason, never anything else."""
 import json
 
+from dataclasses import replace
+
 import pytest
 from hypothesis import given, settings, strategies as st
 
@@ -111,9 +113,34 @@ def test_collab_keys_name_their_publisher():
     assert topic(TargetDone(uav=3, target=12, epoch=1, late=False), "demo") == "swarm/demo/collab/done/3.t12"
     assert topic(TargetSkipped(uav=3, target=12, epoch=1, reason="x"), "demo") == "swarm/demo/collab/done/3.t12"
     assert topic(HelpDecline("1.b.1", 4, 1, 12, "busy"), "demo") == "swarm/demo/collab/to/1/decline/1.b.1/4"
-    assert topics(Claims(uav=3, owned=()), "demo") == ("swarm/demo/uav/3/claims", "swarm/demo/uav/3/event")
+    assert topics(Claims(uav=3, owned=()), "demo") == ("swarm/demo/uav/3/claims",)
     assert all(k.startswith(p[:-1]) for k, p in (("swarm/demo/collab/done/3.t12", "swarm/demo/collab/done/*"),))
     assert "swarm/demo/collab/done/*" in bus_keys.collab_broadcast("demo")
+
+
+def test_requests_and_awards_go_to_the_uavs_they_name():
+    """The broadcast copy is for the record and the ground station; agents hear their inbox copy (and
+    on broadcast keys only the ground station's requests and awards, requester 0)."""
+    from swarmlink.collab_messages import HelpAward, HelpRequest, topics
+    r = HelpRequest("1.b.1", 1, 12, 7, (0.0, 0.0, 30.0), 50.0, 0, to=(3, 5))
+    assert topics(r, "demo") == ("swarm/demo/collab/request/1.b.1", "swarm/demo/collab/to/3/request/1.b.1/1",
+                                 "swarm/demo/collab/to/5/request/1.b.1/1")
+    a = HelpAward("1.b.1", 1, 5, 12, 1, 7, (0.0, 0.0, 30.0), 50.0, to=(5,))
+    assert topics(a, "demo") == ("swarm/demo/collab/award/1.b.1", "swarm/demo/collab/to/5/award/1.b.1/1")
+    assert topics(replace(r, to=()), "demo") == ("swarm/demo/collab/request/1.b.1",)
+    assert bus_keys.collab_agent("demo", 5) == ("swarm/demo/collab/to/5/**", "swarm/demo/collab/done/*",
+                                                "swarm/demo/collab/request/0.$*", "swarm/demo/collab/award/0.$*")
+
+
+def test_older_versions_still_decode():
+    """help_request, help_award and claims v2 added fields; a v1 payload (an older recording) decodes
+    with them at their defaults, and the class encodes as v2."""
+    from swarmlink.collab_messages import Claims, HelpRequest
+    old = decode(b'{"type":"claims","v":1,"uav":2,"owned":[[3,1]]}')
+    assert old == Claims(uav=2, owned=((3, 1),)) and old.reach is None
+    assert decode(b'{"type":"help_request","v":1,"req_id":"1.b.1","requester":1,"target":3,"activities":7,'
+                  b'"position":[0,0,30],"deadline":9,"epoch":0}').to == ()
+    assert b'"v":2' in encode(Claims(uav=2, owned=())) and HelpRequest.VERSION == 2
 
 
 def test_compiled_validators_keep_the_strict_rules():

@@ -1,0 +1,187 @@
+"""Whom a requester asks (paper: the candidate set SetC_k): only live peers that might finish the work
+by its deadline, judged from the reach in their claims; fake time throughout."""
+from __future__ import annotations
+
+import random
+from dataclasses import replace
+
+import pytest
+
+from swarmlink import bus_messages
+from swarmlink.collab_messages import Claims, HelpAward, HelpDecline, HelpOffer, HelpRequest, TargetSkipped, Transition
+from swarmlink.slackmeta import ALL_ACTIVITIES, HANDLE, MissionSchedule, MissionVisit, TargetMeta, decode, encode
+from vehicle_agent.collab_fsm import CollabFSM, Config, Forecast, Owned, State, earliest_finish
+from vehicle_agent.predict import Progress, UavProfile, quote
+
+TARGET = (1000.0, 0.0, 30.0)
+REACH = (12.0, 3.0, 5.0, 10.0, 8.0, 2.0)          # cruise, accel, detect, handle, assess, handover
+
+
+def reach_at(x, y=0.0):
+    return (x, y, 30.0) + REACH
+
+
+def claims(uav, now, reach=None):
+    return Claims(uav=uav, owned=(), time=now, reach=reach)
+
+
+def requester(peers, now=10.0, deadline=100.0, **cfg):
+    """UAV 1 owning target 7 at TARGET; peers: {uav: reach or None}, their claims heard at `now`."""
+    fsm = CollabFSM(1, [Owned(7, 0, TARGET, deadline)], lambda r, t: None, Config(**cfg), boot="b")
+    for u, r in peers.items():
+        fsm.handle(claims(u, now, r), now)
+    return fsm
+
+
+def one(out, cls):
+    ms = [m for m in out if isinstance(m, cls)]
+    assert len(ms) == 1, out
+    return ms[0]
+
+
+def test_only_peers_that_might_make_the_deadline_are_asked():
+    # 100 s to the deadline: a peer 1 km away needs ~87 s of flight + 25 s of work; 200 m away ~21 + 25
+    fsm = requester({2: reach_at(800.0), 3: reach_at(-1000.0), 4: None, 5: reach_at(1000.0, 900.0)})
+    out = fsm.handle(Forecast(((7, 130.0, 0),)), 10.0)
+    req = one(out, HelpRequest)
+    assert req.to == (2, 4)                               # 4 sent no reach: always asked
+    assert "asks 2 of 4 peers" in one(out, Transition).note
+    # both asked peers answered: the award goes out without waiting for 3 and 5
+    fsm.handle(HelpDecline(req.req_id, 4, 1, 7, "no_slack"), 10.1)
+    out = fsm.handle(HelpOffer(req.req_id, 2, 1, 7, 90.0, 5.0, 3.0, 10.2), 10.2)
+    award = one(out, HelpAward)
+    assert award.helper == 2 and award.to == (2,) and fsm.state is State.AWARDING
+
+
+def test_award_goes_to_every_offerer_and_resends_only_to_the_helper():
+    fsm = requester({2: reach_at(900.0), 3: reach_at(950.0)})
+    req = one(fsm.handle(Forecast(((7, 130.0, 0),)), 10.0), HelpRequest)
+    fsm.handle(HelpOffer(req.req_id, 3, 1, 7, 95.0, 5.0, 3.0, 10.1), 10.1)
+    award = one(fsm.handle(HelpOffer(req.req_id, 2, 1, 7, 90.0, 5.0, 3.0, 10.1), 10.1), HelpAward)
+    assert award.helper == 2 and award.to == (2, 3)      # 3 learns its offer is void at once
+    again = one(fsm.poll(10.1 + fsm.cfg.award_retry), HelpAward)
+    assert again.to == (2,)
+
+
+def test_the_bound_follows_activities_and_reach_slack():
+    # 1150 m away: 95.8 s + 4 s of ramps + 25 s of work (all activities), 12 s (handle only)
+    fsm = requester({2: reach_at(-150.0)}, now=10.0, reach_slack=0.0)
+    assert fsm.candidates(TARGET, ALL_ACTIVITIES, 130.0, 10.0) == set()       # 134.8 > 130
+    assert fsm.candidates(TARGET, HANDLE, 130.0, 10.0) == {2}                 # 121.8
+    # heard 3 s ago: it may be 36 m closer, but 3 s have passed too - the bound holds for a peer
+    # flying straight at it all along
+    assert fsm.candidates(TARGET, ALL_ACTIVITIES, 130.0, 13.0) == set()
+    fsm = requester({2: reach_at(-150.0)}, now=10.0, reach_slack=5.0)      # 60 m of slack: 129.8
+    assert fsm.candidates(TARGET, ALL_ACTIVITIES, 130.0, 10.0) == {2}
+
+
+@pytest.mark.parametrize("policy", ["continue", "skip"])
+def test_no_candidate_applies_the_policy_at_once(policy):
+    fsm = requester({2: reach_at(-3000.0), 3: reach_at(5000.0)}, policy=policy)
+    out = fsm.handle(Forecast(((7, 130.0, 0),)), 10.0)
+    req = one(out, HelpRequest)
+    assert req.to == ()                                  # published for the record only: nobody hears it
+    events = [m.event for m in out if isinstance(m, Transition)]
+    assert events == ["at_risk", "continue_late" if policy == "continue" else "skip"]
+    assert fsm.state is State.NORMAL and fsm.requests == 1
+    assert (7 in fsm.owned) == (policy == "continue")
+    if policy == "skip":
+        assert one(out, TargetSkipped).reason == "no_candidate"
+
+
+def test_without_any_live_peer_the_request_is_open_and_the_window_runs():
+    fsm = requester({})
+    req = one(fsm.handle(Forecast(((7, 130.0, 0),)), 10.0), HelpRequest)
+    assert req.to == () and fsm.state is State.REQUESTING
+    assert [m.event for m in fsm.poll(11.0) if isinstance(m, Transition)] == ["retry"]
+
+
+def test_a_helper_publishes_its_reach_in_its_claims():
+    fsm = CollabFSM(2, [], lambda r, t: None, Config())
+    c = fsm.claims(3.0, reach=reach_at(5.0))
+    assert c.reach == reach_at(5.0) and bus_messages.decode(bus_messages.encode(c)) == c
+    assert fsm.claims(3.0).reach is None
+
+
+def test_the_bound_is_never_later_than_a_helpers_own_quote():
+    """earliest_finish is a lower bound of predict.quote's finish, so a peer left out could never
+    have offered (random missions among obstacles, en route and holding)."""
+    rng = random.Random(11)
+    origin = (47.397742, 8.545594, 488.0)
+    boxes = (((100.0, 100.0, 0.0), (140.0, 130.0, 80.0)), ((300.0, 50.0, 0.0), (320.0, 90.0, 80.0)))
+    clear = lambda q: not any(lo[0] - 8 < q[0] < hi[0] + 8 and lo[1] - 8 < q[1] < hi[1] + 8 for lo, hi in boxes)
+    checked = 0
+    for trial in range(150):
+        prof = UavProfile(uav=2, cruise_speed=rng.uniform(5, 15), max_accel=rng.uniform(1, 4), detect=3.0,
+                          handle=rng.uniform(2, 12), assess=4.0, origin=origin, obstacles=boxes if trial % 2 else ())
+        pts = [q for q in ((rng.uniform(0, 500), rng.uniform(0, 500), 30.0) for _ in range(rng.randint(0, 5))) if clear(q)]
+        visits = tuple(MissionVisit(meta=TargetMeta(target=i + 1, deadline=rng.uniform(100, 2000), slack=0,
+                                                    latest_start=0, start=0, arrival=0),
+                                    position=q, hold=10.0, path=(q,)) for i, q in enumerate(pts))
+        s = decode(encode(MissionSchedule(start=(0.0, 0.0, 30.0), visits=visits), origin), origin)
+        here = (rng.uniform(0, 500), rng.uniform(0, 500), 30.0)
+        pr = Progress(now=rng.uniform(0, 50), position=here, seq=2)
+        if visits and trial % 3 == 0:                       # holding at its first target
+            pr = replace(pr, position=visits[0].position, seq=s.visits[0].waypoint_seq, hold_since=pr.now - 2.0)
+        pos, act = (rng.uniform(0, 500), rng.uniform(0, 500), 30.0), rng.choice([ALL_ACTIVITIES, HANDLE, 6])
+        if not clear(pos):
+            continue
+        req = HelpRequest("1.b.1", 1, 99, act, pos, rng.uniform(20, 400), 0)
+        try:
+            q = quote(prof, s, pr, req, -5.0)
+        except ValueError:                                  # no obstacle-free leg
+            continue
+        if q is None:
+            continue
+        reach = (*pr.position, prof.cruise_speed, prof.max_accel, prof.detect, prof.handle, prof.assess,
+                 prof.handover_time)
+        assert pr.now + earliest_finish(reach, pos, act, 0.0) <= q[0] + 1e-9, trial
+        checked += 1
+    assert checked > 40
+
+
+def test_reach_is_recorded_so_the_re_run_asks_the_same_peers(tmp_path):
+    from groundstation.replay_check import check
+    from swarmlink.record_fsm import FsmTap, fsm_key
+    from swarmlink.recorder import Recorder
+
+    path = str(tmp_path / "reach.mcap")
+    rec = Recorder(path, threaded=False)
+    fsm = CollabFSM(1, [Owned(7, 0, TARGET, 100.0), Owned(8, 0, TARGET, 100.0)], lambda r, now: None,
+                    Config(), boot="b")
+    FsmTap(fsm, lambda k, m: rec.zenoh(k, bus_messages.encode(m), time_ns=1), fsm_key("m", 1), wall=lambda: 0.0)
+    ns = iter(range(2, 10**6))
+
+    def put(key, m):
+        rec.zenoh(key, bus_messages.encode(m), time_ns=next(ns))
+
+    def run(out):
+        for m in out:
+            if isinstance(m, Transition):
+                put("swarm/m/uav/1/event", m)
+
+    for now, r2 in ((5.0, reach_at(-3000.0)), (10.0, reach_at(800.0))):    # peer 2 comes closer
+        for u, r in ((2, r2), (3, reach_at(-2000.0)), (4, None)):
+            c = claims(u, now, r)
+            put(f"swarm/m/uav/{u}/claims", c)
+            run(fsm.handle(c, now))
+    out = fsm.handle(Forecast(((7, 130.0, 0),)), 10.0)
+    run(out)
+    req = one(out, HelpRequest)
+    assert req.to == (2, 4)
+    for u in (2, 4):
+        d = HelpDecline(req.req_id, u, 1, 7, "no_slack", 10.1)
+        put(f"swarm/m/collab/to/1/decline/{req.req_id}/{u}", d)
+        run(fsm.handle(d, 10.1))
+    for now in (11.2, 12.4):                           # rounds 2 and 3 time out: continue late
+        run(fsm.poll(now))
+    assert fsm.state is State.NORMAL
+    c = claims(3, 15.0, reach_at(-2000.0))             # 2 and 4 silent since 10: only 3 is live, too far
+    put("swarm/m/uav/3/claims", c)
+    run(fsm.handle(c, 15.0))
+    out = fsm.handle(Forecast(((8, 130.0, 0),)), 16.0)
+    assert one(out, HelpRequest).to == () and fsm.state is State.NORMAL
+    run(out)
+    rec.close()
+    r = check(path)
+    assert r.differences == [] and r.recorded == r.replayed >= 6, r.report()
