@@ -19,6 +19,12 @@ would starve the two cores, and they read their missions only once the plan is p
 vehicles climb), not during the uploads; a few agents read theirs as soon as it is verified, so at
 x20 their flight-model warm-up is over before the mission starts.
 Every agent's MAVLink link is recorded too (link name "agent<uav>").
+
+The emulator runs in a child process (emulator.process.EmulatorProcess: its own interpreter, so the
+vehicles' telemetry and mission answers no longer wait for this process's GIL) past PROCESS_ABOVE
+vehicles, or always with `emulator="process"`; `emulator="thread"` keeps it in this process
+(emulator.Emulator, as tests that look at its ground truth want). Its frames are recorded by the
+ground-station side of each link, as a real vehicle's would be.
 """
 from __future__ import annotations
 
@@ -34,6 +40,8 @@ from swarmlink.mavlink.transport import Connection
 
 log = logging.getLogger("groundstation.fleet")
 POOL_ABOVE = 16
+PROCESS_ABOVE = 16          # more vehicles than this: the emulator gets its own process ("auto")
+EMULATOR_MODES = ("auto", "process", "thread")
 
 
 class RecordedConnection(Connection):
@@ -66,7 +74,10 @@ def profile(scenario: Scenario, uid: int):
 class Embedded:
     def __init__(self, scenario: Scenario, *, speed: float = 1.0, collab: bool = True, agents: bool = True,
                  recorder=None, zenoh_listen: str | None = None, signing_key: bytes | None = None,
-                 agent_config: Any = None, emulator_kw: dict | None = None):
+                 agent_config: Any = None, emulator_kw: dict | None = None, emulator: str = "auto"):
+        if emulator not in EMULATOR_MODES:
+            raise ValueError(f"emulator must be one of {', '.join(EMULATOR_MODES)}, not {emulator!r}")
+        self.emulator_mode = emulator
         self.scenario, self.speed, self.collab, self.with_agents = scenario, speed, collab, agents
         self.recorder, self.zenoh_listen, self.signing_key = recorder, zenoh_listen, signing_key
         self.agent_config, self.emulator_kw = agent_config, emulator_kw or {}
@@ -80,12 +91,23 @@ class Embedded:
         self._retired: list = []              # pooled agents of lost vehicles: no longer stepped
         self._lock = threading.Lock()
 
+    @property
+    def in_process(self) -> bool:
+        """Whether the emulator runs as a thread of this process (else as a child process)."""
+        if self.emulator_mode == "auto":
+            return len(self.scenario.uavs) <= PROCESS_ABOVE
+        return self.emulator_mode == "thread"
+
     def start(self) -> "Embedded":
         from emulator import Emulator, RealClock
+        from emulator.process import EmulatorProcess
         from groundstation.commands.emulate import scenario_config
         try:
             cfg = scenario_config(self.scenario, 0, signing_key=self.signing_key, **self.emulator_kw)
-            self.emulator = Emulator(cfg, clock=RealClock(self.speed)).start()
+            if self.in_process:
+                self.emulator = Emulator(cfg, clock=RealClock(self.speed)).start()
+            else:
+                self.emulator = EmulatorProcess(cfg, speed=self.speed).start()
             for u in self.scenario.uavs:
                 host, port = self.emulator.address(u.id)
                 self.addresses[u.id] = f"udpout:{host}:{port}"
@@ -161,6 +183,7 @@ class Embedded:
             self.emulator.stop()
             if self.emulator.error is not None:
                 log.error("emulator loop failed: %s", self.emulator.error)
+            self.emulator = None
 
     def __enter__(self) -> "Embedded":
         return self.start()

@@ -5,7 +5,8 @@
 It plans, opens the recorder, starts the embedded emulator + agents + Zenoh hub (or connects to real
 vehicles given as {sysid: address}), runs the fleet runtime, and always stops what it started.
 `on_fleet(fleet)` is called once the runtime exists (tests use it to act during the run),
-`on_status(fleet)` every status period (the live view).
+`on_status(fleet)` every status period (the live view). `emulator`: "auto" (a child process past
+fleet_embedded.PROCESS_ABOVE vehicles, else a thread), "process" or "thread".
 """
 from __future__ import annotations
 
@@ -43,7 +44,7 @@ def fly(scenario: Scenario, *, speed: float = 1.0, collab: bool = True, record: 
         on_fleet: Callable[[Fleet], None] | None = None, on_status: Callable[[Fleet], None] | None = None,
         on_phase: Callable[[str], None] | None = None, info: RunInfo | None = None,
         agent_config: Any = None, objective: str = "time", plan_iterations: int | None = None,
-        connect_timeout: float = 15.0, zenoh_secure: str | None = None) -> dict:
+        connect_timeout: float = 15.0, zenoh_secure: str | None = None, emulator: str = "auto") -> dict:
     from groundstation.planner import plan as make_plan
     from swarmlink.recorder import Recorder
 
@@ -68,7 +69,8 @@ def fly(scenario: Scenario, *, speed: float = 1.0, collab: bool = True, record: 
             say(f"starting the emulator ({len(scenario.uavs)} vehicles, speed x{speed:g}), "
                 f"{'agents, ' if agents else ''}Zenoh hub")
             emb = Embedded(scenario, speed=speed, collab=collab, agents=agents, recorder=rec,
-                           zenoh_listen=zenoh_listen, signing_key=signing_key, agent_config=agent_config).start()
+                           zenoh_listen=zenoh_listen, signing_key=signing_key, agent_config=agent_config,
+                           emulator=emulator).start()
             addresses, bus, endpoint = emb.addresses, emb.bus, emb.endpoint
         else:
             from swarmlink import bus_keys

@@ -1,0 +1,34 @@
+"""`swarm run` with the emulator in a child process (what it does past 16 vehicles): the same whole run
+as test_run_lost (a vehicle fails, its targets go to the others), its agent stopped, every
+ground-station link recorded, and the child reaped."""
+from __future__ import annotations
+
+from groundstation import scenario as sc
+from groundstation.fleet_run import RunInfo, fly
+from test_run_lost import SCENARIO, _events
+
+
+def test_child_emulator_run_completes_a_lost_vehicles_targets(tmp_path, monkeypatch):
+    import groundstation.fleet_embedded as fe
+    started = []
+    real = fe.Embedded.start
+
+    def spy(self):
+        out = real(self)
+        started.append(self.emulator)
+        return out
+    monkeypatch.setattr(fe.Embedded, "start", spy)
+    s = sc.loads(SCENARIO, "lost.toml")
+    info = RunInfo()
+    mcap = str(tmp_path / "lost.mcap")
+    r = fly(s, speed=20, record=mcap, live_file=False, plan_iterations=5000, info=info, emulator="process")
+    (emu,) = started
+    assert type(emu).__name__ == "EmulatorProcess" and emu.proc is None and emu.error is None   # reaped
+    assert info.fleet.vehicles[1].lost
+    assert r["targets_completed"] == 4 and r["late_targets"] == 0, r
+    assert [e["state"] for e in _events(mcap, "link") if e["uav"] == 1] == ["up", "lost"]
+    from swarmlink.record_reader import Recording, iter_messages
+    topics = {ch.topic for ch, _ in iter_messages(mcap, Recording(mcap))}
+    for u in (1, 2, 3):
+        assert {f"/mavlink/uav{u}/rx", f"/mavlink/uav{u}/tx", f"/mavlink/agent{u}/rx"} <= topics
+    assert info.agent_errors == 0
