@@ -6,26 +6,33 @@
    holds the hub. One-way latency = receive time -
    send time, both CLOCK_MONOTONIC (system-wide on Linux, so comparable across processes), seen by
    the ground station (subscriber on the hub session itself) and by a peer agent (another client).
-2. Collaboration round: N agents, each its own Zenoh client session and the real collaboration FSM
-   (vehicle_agent.collab_fsm), run by one thread per process woken by the agents' bus inboxes (as
-   vehicle_agent.pool.AgentPool runs agents; a callback only queues the message); agent 1 is at
-   risk, every other agent quotes the work with the agent's own estimator (predict.quote on a
-   6-target mission among obstacles; --quote fixed: a constant answer) and offers. As real agents
-   do, every agent publishes its Claims every 0.5 s (on uav/<id>/claims and uav/<id>/event) and
-   hears every peer's claims, so the requester knows who is live and awards as soon as every live
-   peer has answered (offer or decline); the offer window (--window) is only the upper bound. The
-   mission upload a helper does before acknowledging is not emulated here (WorkInserted is fed at
-   once). Times: request -> award received by the chosen helper, and request -> acknowledgement
-   received by the requester. Subscriptions: "inbox" = what the agents do (broadcast
-   requests/awards/done + their own inbox for offers, declines and acks), "collab/**" = every agent
-   hears every offer (N^2 decodes per round). procs 0: all N agents in one Python process (one
-   GIL); procs P: agent 1 here, the helpers spread over P child processes. 2 cores here, shared.
-   cpu/round (procs 0): median CPU time the whole process spent from request to acknowledgement,
-   every thread included (Zenoh's too): what the round costs, whatever the machine's load.
-   Above 50 agents only the requester subscribes to peers' claims (see bench_rounds).
+2. Collaboration round: N agents, each with the real collaboration FSM (vehicle_agent.collab_fsm)
+   tapped by swarmlink.record_fsm (its inputs published, as agents record them), run by one thread
+   per process woken by the agents' bus inboxes (as vehicle_agent.pool.AgentPool runs agents; a
+   callback only queues the message; every FSM's timers polled every 0.05 s, the pool's period).
+   The agents are spread over a 6 km square (as missions/stress.toml's 50 UAVs), agent 1 in the
+   middle is at risk for a target next to it due --left s after the request (default 120; inf:
+   no deadline, so every peer is a candidate, the worst case). As real agents do, every agent
+   publishes its Claims every 0.5 s on uav/<id>/claims with its reach (position, speed, work
+   times) and hears every peer's claims, so the requester knows who is live and where; it asks
+   only the candidates (peers whose straight flight could still make the deadline) in their
+   inboxes and awards as soon as every candidate has answered (offer or decline); the offer window
+   (--window) is only the upper bound. A candidate quotes with the agent's own estimator
+   (predict.quote on a 6-target mission among obstacles around its place; --quote fixed: a
+   constant answer). The mission upload a helper does before acknowledging is not emulated here
+   (WorkInserted is fed at once). Times: request -> award received by the chosen helper, and
+   request -> acknowledgement received by the requester. Subscriptions: "inbox" = what the agents
+   do (bus_keys.collab_agent: own inbox, done, the ground station's requests), "collab/**" = every
+   agent hears every collaboration message (--all-subs). Sessions: one per agent (as separate vehicles), or one
+   per process shared through SharedInboxes (as `swarm run` hosts its agents). procs 0: all N
+   agents in one Python process (one GIL); procs P: agent 1 here, the helpers spread over P child
+   processes. 2 cores here, shared. cpu/round (procs 0): median CPU time the whole process spent
+   from request to acknowledgement, every thread included (Zenoh's, the claims and timers of the
+   other agents meanwhile): what the round costs, whatever the machine's load. Above 50 agents
+   only the requester subscribes to peers' claims (see bench_rounds).
 
 Usage: .venv/bin/python bench/bus.py [--seconds 5] [--rounds 30] [--agents 5,50,250] [--window 1.0]
-                                     [--procs 0,4] [--quote agent|fixed]
+                                     [--procs 0,4] [--quote agent|fixed] [--left 120|inf] [--all-subs]
 """
 from __future__ import annotations
 
@@ -215,9 +222,10 @@ class Group:
         self.fsms = {u: CollabFSM(u, targets if u == 1 else [], _estimator(u), cfg, boot="b") for u in ids}
         self.reach = {u: reach(u) for u in ids}
         warm = HelpRequest("0.w.0", 0, 1, 7, (*base(1), 30.0), 1e9, 0)
+        self.taps = {}
         for u in ids:          # each helper has quoted once before (its own route's legs are cached)
             self.fsms[u].estimator(warm, 0.0)
-            tap(self.fsms[u], self.buses[u], MISSION)       # its inputs on uav/<id>/fsm, as an agent's
+            self.taps[u] = tap(self.fsms[u], self.buses[u], MISSION, deferred=True)   # as an agent's
 
         def run_out(u: int, out: list) -> None:
             for a in sorted(out, key=lambda m: isinstance(m, Transition)):   # as the agent: peers' first
@@ -257,6 +265,8 @@ class Group:
                             except Exception:
                                 continue
                         run_out(u, out)
+                with self.locks[u]:            # as VehicleAgent.step: the step's FSM inputs, after its messages
+                    self.taps[u].flush_due()
 
         for u, b in self.buses.items():
             keys = K.collab_agent(MISSION, u) if addressed else (K.collab_all(MISSION),)
@@ -280,17 +290,16 @@ class Group:
                 j += 1
                 self.stop.wait(max(0.0, t0 + j * period / len(ids) - time.monotonic()))
 
-        def poller():                      # the requester's timers (window upper bound, award resends)
-            while not self.stop.is_set():
-                with self.locks[1]:
-                    out = self.fsms[1].poll(time.monotonic())
-                run_out(1, out)
-                time.sleep(0.0005)
+        def poller():          # every agent's timers, every AgentPool.period (0.05 s) as the pool sweeps them
+            while not self.stop.wait(0.05):
+                for u in ids:
+                    with self.locks[u]:
+                        out = self.fsms[u].poll(time.monotonic())
+                    run_out(u, out)
+                    with self.locks[u]:
+                        self.taps[u].flush_due()
 
-        self.threads = [threading.Thread(target=claimer, daemon=True)]
-        self.threads.append(threading.Thread(target=worker, daemon=True))
-        if 1 in ids:
-            self.threads.append(threading.Thread(target=poller, daemon=True))
+        self.threads = [threading.Thread(target=f, daemon=True) for f in (claimer, worker, poller)]
         for t in self.threads:
             t.start()
 
@@ -396,6 +405,8 @@ def bench_rounds(n_agents: int, rounds: int, window: float, addressed: bool, pro
                 out = fsm.handle(Forecast(((target, 2e9, 0),)), t0)
                 asked.append(len(fsm._req.to) if fsm._req is not None else 0)
             g.run_out(1, out)
+            with g.locks[1]:
+                g.taps[1].flush_due()
             if not done.wait(10.0) or target not in acks:
                 failed += 1
                 if failed >= 3 or time.monotonic() - started > 90:   # cannot finish rounds: say so
@@ -442,6 +453,8 @@ def main() -> int:
                     help="helpers' estimator: the agent's predict.quote, or a fixed answer (no flight model)")
     ap.add_argument("--left", default="120",
                     help="s from the request to the target's deadline; 'inf': no deadline, every peer is asked")
+    ap.add_argument("--all-subs", action="store_true",
+                    help="also run agents that subscribe to collab/** (every agent hears everything: N^2)")
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--one", help=argparse.SUPPRESS)     # internal: N,addressed,rounds,window,procs,shared -> JSON
     ap.add_argument("--serve", help=argparse.SUPPRESS)   # internal: endpoint,ids...,rounds,window,addressed,claims,shared
@@ -480,7 +493,8 @@ def main() -> int:
     # on one GIL) take about the whole offer window per round here, which neither swarm run (shared
     # session) nor a real swarm (a CPU per vehicle) has
     configs = [(True, n, 0, False) for n in sizes if n <= 50] + [(True, n, p, True) for n in sizes for p in procs]
-    configs += [(False, n, 0, False) for n in sizes if n <= 50]
+    if a.all_subs:                        # every agent hears every collaboration message (N^2): for comparison
+        configs += [(False, n, 0, False) for n in sizes if n <= 50]
     for addressed, n, p, shared in configs:
         rounds = a.rounds if n <= 50 else max(10, a.rounds // 2)
         # each configuration in a fresh process: a saturated one must not slow the next

@@ -182,6 +182,11 @@ def _unbig(x: float) -> float:
     return math.copysign(math.inf, x) if abs(x) >= BIG else x
 
 
+# Config fields added since agents first recorded their FSM's inputs, as the agents that did not
+# record them behaved (an older recording's FsmStart lacks them: re-run it as it ran)
+OLD_CONFIG = {"retry_backoff": 1.0}
+
+
 def _reach(d: dict) -> dict:
     """FsmInput.reach (str(peer) -> 9 numbers or None) as CollabFSM._reach holds it."""
     out = {}
@@ -230,7 +235,7 @@ def _exact(u: int, batches: list[Any], transitions: list[Any], index: dict, res:
         st = entries[0]
         try:
             fsm = CollabFSM(u, [Owned(t, e, (x, y, z), dl, act) for t, e, x, y, z, dl, act in st.owned], estimator,
-                            Config(**st.config), boot=st.boot, passed=st.passed)
+                            Config(**{**OLD_CONFIG, **st.config}), boot=st.boot, passed=st.passed)
         except (TypeError, ValueError) as e:
             res.notes.append(f"UAV {u}: cannot rebuild its FSM (boot {st.boot}) from the recording: {e}")
             complete = False

@@ -16,6 +16,9 @@ there; the recorder taps the whole mission):
     back, requests it does not answer) are not sent, so the cost follows decisions, not traffic.
 Entries travel in `FsmInputs` batches (numbered, so a lost batch shows), flushed at once when a
 decision (a Transition) was made, else after `max_age` wall seconds or `max_entries` entries.
+deferred=True (what agents use): a decision only marks the batch `due`, and the runtime calls
+`flush_due()` once its step has published what the decisions sent - the record is then off the
+path of a collaboration round's messages, and one put carries a whole step's inputs.
 
 Duck-typed on purpose: swarmlink does not import vehicle_agent. What "changed the state" means is
 `_Marker` below, which reads the FSM's fields (vehicle_agent.collab_fsm.CollabFSM); if they are
@@ -116,7 +119,8 @@ _DEFAULTS: dict[type, dict[str, Any]] = {}
 
 
 def compact(msg: Any) -> dict:
-    """The wire form without the fields at their defaults (decode fills them in again)."""
+    """The wire form without the fields at their defaults (decode fills them in again). Built from
+    the fields directly (no JSON round trip): one entry per decision of every agent."""
     cls = type(msg)
     dflt = _DEFAULTS.get(cls)
     if dflt is None:
@@ -124,11 +128,24 @@ def compact(msg: Any) -> dict:
                                                                dataclasses.MISSING else f.default))
                                  for f in dataclasses.fields(cls)
                                  if f.default is not dataclasses.MISSING or f.default_factory is not dataclasses.MISSING}
-    d = wire(msg)
-    for k, v in dflt.items():
-        if k in d and d[k] == v and type(d[k]) is type(v):
-            del d[k]
+    d = {"type": cls.TYPE, "v": cls.VERSION}
+    for f in _FIELDS.get(cls) or _FIELDS.setdefault(cls, tuple(f.name for f in dataclasses.fields(cls))):
+        v = _plain(getattr(msg, f))
+        if f not in dflt or v != dflt[f] or type(v) is not type(dflt[f]):
+            d[f] = v
     return d
+
+
+_FIELDS: dict[type, tuple[str, ...]] = {}
+
+
+def _plain(v: Any) -> Any:
+    """As JSON has it: tuples are lists (bus_messages.encode's rule)."""
+    if type(v) is tuple:
+        return [_plain(x) for x in v]
+    if type(v) is dict:
+        return {k: _plain(x) for k, x in v.items()}
+    return v
 
 
 def _finite(x: float) -> float:
@@ -195,6 +212,11 @@ def _config(fsm: Any) -> dict:
     return dataclasses.asdict(c) if dataclasses.is_dataclass(c) else {}
 
 
+def _fields(c: Any) -> tuple:
+    """A Config's values, for a cheap "did it change" (asdict deep-copies; this is on every record)."""
+    return tuple(getattr(c, f.name) for f in dataclasses.fields(c)) if dataclasses.is_dataclass(c) else ()
+
+
 def _input(ev: Any, now: float, quotes: list) -> FsmInput:
     name = type(ev).__name__
     q = tuple(None if x is None else (float(x.finish), float(x.detour)) for x in quotes)
@@ -214,9 +236,11 @@ class FsmTap:
     """Wraps one FSM instance in place (its handle, poll and estimator); see the module docstring."""
 
     def __init__(self, fsm: Any, publish: Callable[[str, FsmInputs], Any], key: str, *,
-                 wall: Callable[[], float] = time.monotonic, max_age: float = 1.0, max_entries: int = 64):
+                 wall: Callable[[], float] = time.monotonic, max_age: float = 1.0, max_entries: int = 64,
+                 deferred: bool = False):
         self.fsm, self.publish, self.key, self.wall = fsm, publish, key, wall
-        self.max_age, self.max_entries = max_age, max_entries
+        self.max_age, self.max_entries, self.deferred = max_age, max_entries, deferred
+        self.due = False                  # deferred: a decision is waiting for flush_due()
         self.seq = 0                      # entries published
         self.errors = 0
         self._pending: list[dict] = []
@@ -228,6 +252,7 @@ class FsmTap:
         self._mirror: dict = dict(self._live_peers())   # peers last heard, as the re-run FSM holds them
         self._reach_mirror: dict = dict(self._reach())
         self._cfg = _config(fsm)
+        self._cfg_values = _fields(getattr(fsm, "cfg", None))
         self._handle, self._poll, self._estimator = fsm.handle, fsm.poll, fsm.estimator
         fsm.handle, fsm.poll, fsm.estimator = self.handle, self.poll, self.estimate
         owned = tuple((int(o.target), int(o.epoch), *map(float, o.position), float(o.deadline), int(o.activities))
@@ -304,11 +329,14 @@ class FsmTap:
 
     def _record(self, out: list, entry: Callable[[], FsmInput], reads: bool, event: Any, heard: Any) -> None:
         try:
-            cfg = _config(self.fsm)
-            if cfg != self._cfg:
+            values = _fields(getattr(self.fsm, "cfg", None))
+            if values != self._cfg_values:
+                self._cfg_values = values
+                cfg = _config(self.fsm)
                 changed = {k: v for k, v in cfg.items() if k not in self._cfg or self._cfg[k] != v}
                 self._cfg = cfg
-                self._add(FsmConfig(config=changed))
+                if changed:
+                    self._add(FsmConfig(config=changed))
             e = entry()
             if any(type(a).__name__ == "HelpRequest" for a in out):   # chose whom to ask: read peers
                 reads = True
@@ -327,7 +355,9 @@ class FsmTap:
                     self._reach_mirror[event.uav] = r[event.uav]
             self._add(e)
             decided = any(type(a).__name__ == "Transition" for a in out)
-            if decided or len(self._pending) >= self.max_entries or self.wall() - self._since >= self.max_age:
+            if decided and self.deferred:
+                self.due = True
+            elif decided or len(self._pending) >= self.max_entries or self.wall() - self._since >= self.max_age:
                 self.flush()
         except Exception:                       # recording must never break the agent
             self.errors += 1
@@ -338,8 +368,14 @@ class FsmTap:
             self._since = self.wall()
         self._pending.append(compact(m))
 
+    def flush_due(self) -> None:
+        """deferred: publish the pending entries if a decision is among them (call after each step)."""
+        if self.due:
+            self.flush()
+
     def flush(self) -> None:
         """Publish what is pending (one FsmInputs sample)."""
+        self.due = False
         if not self._pending:
             return
         batch = FsmInputs(uav=int(self.fsm.uav), boot=str(self.fsm.boot), seq=self.seq, entries=tuple(self._pending))
@@ -352,12 +388,14 @@ class FsmTap:
             log.debug("fsm tap: publish failed: %s", e)
 
 
-def tap(fsm: Any, bus: Any, mission: str, wall: Callable[[], float] = time.monotonic) -> FsmTap:
+def tap(fsm: Any, bus: Any, mission: str, wall: Callable[[], float] = time.monotonic,
+        deferred: bool = False) -> FsmTap:
     """Record every input of `fsm` (a CollabFSM) on `bus` (a swarmlink.bus.Bus) for `swarm replay --check`.
-    Published past the bus's loss injection: the record is for diagnosis, not a protocol message."""
+    Published past the bus's loss injection: the record is for diagnosis, not a protocol message.
+    deferred: see FsmTap (the caller then calls `flush_due()` after each step)."""
     def publish(key: str, msg: FsmInputs) -> None:
         if hasattr(bus, "publish_raw"):
             bus.publish_raw(key, bus_messages.encode(msg), lossy=False)
         else:
             bus.publish(key, msg)
-    return FsmTap(fsm, publish, fsm_key(mission, fsm.uav), wall=wall)
+    return FsmTap(fsm, publish, fsm_key(mission, fsm.uav), wall=wall, deferred=deferred)

@@ -83,6 +83,7 @@ class VehicleAgent(AutopilotMission):
             (bus_keys.all_states(self.mission), (UavState,))]
         pairs = [bus.inbox(k, types) for k, types in keys]
         self._queues, self._subs = tuple(q for q, _ in pairs), [sub for _, sub in pairs]
+        self._states_heard = True              # the all_states inbox is the last one, until the clock is known
         # woken by bus mail, not only by MAVLink: a collaboration round is several bus hops, and a
         # step that slept its whole poll_wait on the autopilot's socket would add that to each. (An
         # AgentPool sets the bus's on_mail to its own wake-up; messages are always handled on the
@@ -108,6 +109,7 @@ class VehicleAgent(AutopilotMission):
         self.schedule: MissionSchedule | None = None
         self.flavor = None
         self.fsm: CollabFSM | None = None
+        self._tap = None                       # swarmlink.record_fsm.FsmTap of self.fsm
         self._finished: set[int] = set()
         self._edits: list = []                 # FSM actions waiting for the mission client
         self._op = None                        # running MissionClient operation
@@ -190,7 +192,13 @@ class VehicleAgent(AutopilotMission):
         return self.conn.receive(0.0)
 
     def step(self, wait: float | None = None) -> None:
-        wait = self.poll_wait if wait is None else wait
+        try:
+            self._step(self.poll_wait if wait is None else wait)
+        finally:                # the FSM inputs of this step's decisions, after what they sent (one put)
+            if self._tap is not None:
+                self._tap.flush_due()
+
+    def _step(self, wait: float) -> None:
         for msg in self._wait(wait):
             self.link.handle(msg, self.wall())
             for m in self.client.handle(msg, self.wall()):
@@ -209,6 +217,11 @@ class VehicleAgent(AutopilotMission):
             while not q.empty():
                 _, m = q.get_nowait()
                 self._bus_message(m)
+        if self.mission_start is not None and self._states_heard:
+            # peers' states only told a late joiner the mission clock: N^2 decodes a second for nothing now
+            self._states_heard = False
+            self._subs.pop().close()                # the last inbox (see __init__)
+            self._queues = self._queues[:-1]
         now = self.mission_time()
         if now is None or self.fsm is None:
             return
@@ -279,7 +292,9 @@ class VehicleAgent(AutopilotMission):
             sched = decode(items, self.p.origin)
         except MissionFormatError as e:
             log.warning("agent %s: mission is not slack-annotated (%s); collaboration off for it", self.uav, e)
-            self.items, self.schedule, self.fsm = items, None, None
+            if self._tap is not None:
+                self._tap.flush()
+            self.items, self.schedule, self.fsm, self._tap = items, None, None, None
             return
         same = self.schedule is not None and [(v.target, v.meta.version) for v in sched.visits] == \
             [(v.target, v.meta.version) for v in self.schedule.visits]
@@ -294,7 +309,9 @@ class VehicleAgent(AutopilotMission):
         self.fsm = CollabFSM(self.uav, owned, self._estimate, self._fsm_config(), boot=uuid.uuid4().hex[:6],
                              passed=passed)
         from swarmlink.record_fsm import tap        # its inputs on uav/<id>/fsm, for `swarm replay --check`
-        tap(self.fsm, self.bus, self.mission, self.wall)
+        if self._tap is not None:
+            self._tap.flush()                        # the previous FSM's last inputs
+        self._tap = tap(self.fsm, self.bus, self.mission, self.wall, deferred=True)
         self._finished = {t for t, _ in passed}
         try:
             predict.warm(self.p, sched)

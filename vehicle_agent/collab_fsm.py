@@ -14,7 +14,7 @@ collect offers until every candidate has answered - an offer or a decline - or f
 `offer_window`, award the best (AWARDING) and resend the award until the helper answers; accepted -> drop the work and
 watch the helper until the target is done; refused or silent -> take the target back and retry a
 new round, up to `max_rounds`, then apply the policy (continue late - and ask again after
-`retry_after` if still at risk - or skip and report). As a
+`retry_after` if still at risk, each time `retry_backoff` x longer up to `retry_max` - or skip and report). As a
 helper: offer only when the estimator (flight model + own deadlines) says the work fits in its
 slack (OFFERED), else decline at once (also when busy in another conversation), and on the award insert the work into its mission (ACCEPTING) and acknowledge
 only once the mission holds it.
@@ -48,7 +48,6 @@ class State(str, Enum):
 
 class CollabProtocolError(Exception):
     """An event that is not allowed in the current state (a caller bug, like h11's LocalProtocolError)."""
-
 
 
 N, RQ, AW, OF, AC = State.NORMAL, State.REQUESTING, State.AWARDING, State.OFFERED, State.ACCEPTING
@@ -101,6 +100,7 @@ class CollabFSM:
         self._report_at: float | None = None
         self.closed: set[int] = set()        # done or skipped, by anyone (the passed ones once reported)
         self.late: dict[int, float] = {}     # policy "continue" applied: no requests for these until then
+        self._late_n: dict[int, int] = {}    # ... how many times (the back-off's exponent)
         self.forecast: dict[int, tuple[float, int]] = {}
         self.taken = {o.target for o in self.owned.values() if o.epoch > 0}   # received from peers: no margin
         self.taken_from: dict[int, int] = {}  # target -> the peer it came from (this boot only)
@@ -152,8 +152,7 @@ class CollabFSM:
         return self._flush()
 
     def claims(self, now: float, reach: tuple | None = None) -> Claims:
-        """What this agent publishes every ~0.5 s. reach: (x, y, z, cruise speed, max accel, detect,
-        handle, assess, handover time) of its UAV now, so requesters ask it only when it might fit."""
+        """What it publishes every ~0.5 s; reach: Claims.reach of its UAV now (see candidates)."""
         taken = tuple((t, o.epoch, self.taken_from[t], o.activities, *map(float, o.position), float(o.deadline))
                       for t, o in sorted(self.owned.items()) if t in self.taken_from)
         given = tuple((t, w.epoch, w.helper, w.owned.activities, *map(float, w.owned.position),
@@ -165,7 +164,6 @@ class CollabFSM:
                       closed=tuple(sorted(self.closed)), time=now, taken=taken, given=given, relayed=relayed,
                       reach=None if reach is None else tuple(map(float, reach)))
 
-    # -- helpers -----------------------------------------------------------------------------
     def _flush(self) -> list:
         out, self._out = self._out, []
         return out
@@ -301,12 +299,10 @@ class CollabFSM:
 
     def candidates(self, position: Vec3, activities: int, deadline: float, now: float,
                    live: set[int] | None = None) -> set[int]:
-        """The live peers that might finish the work by the deadline (collab_types.earliest_finish;
-        peers whose claims carry no reach are always asked)."""
+        """Live peers that might finish it by the deadline (earliest_finish; no reach sent: always)."""
         live = self.live_peers(now) if live is None else live
-        slack = self.cfg.reach_slack
         return {u for u in live if self._reach.get(u) is None or earliest_finish(
-            self._reach[u], position, activities, now - self._peers[u] + slack) + now <= deadline}
+            self._reach[u], position, activities, now - self._peers[u] + self.cfg.reach_slack) + now <= deadline}
 
     def _collect_offer(self, m: HelpOffer, now: float) -> None:
         if m.req_id != self._req.req_id or m.requester != self.uav:
@@ -349,7 +345,8 @@ class CollabFSM:
         best = min(self._offers.values(), key=lambda m: (m.finish, m.detour, m.helper))
         self._award = HelpAward(req_id=r.req_id, requester=self.uav, helper=best.helper, target=r.target,
                                 epoch=o.epoch + 1, activities=r.activities, position=r.position,
-                                deadline=r.deadline, time=now, to=tuple(sorted(self._offers)))
+                                deadline=r.deadline, time=now,   # the helper first: it has work to do
+                                to=(best.helper, *sorted(h for h in self._offers if h != best.helper)))
         self._timer, self._until = now + self.cfg.award_retry, now + self.cfg.award_timeout
         self._goto(AW, "award", now, r.target, r.req_id, f"helper {best.helper} of {len(self._offers)} offers"
                    f"{'' if now >= self._timer else ', all live peers answered'}")
@@ -405,8 +402,11 @@ class CollabFSM:
             self._out.append(TargetSkipped(uav=self.uav, target=r.target, epoch=o.epoch, reason=why, time=now))
             self._goto(N, "skip", now, r.target, r.req_id, why)
         else:
-            self.late[r.target] = now + self.cfg.retry_after if self.cfg.retry_after > 0 else float("inf")
-            self._goto(N, "continue_late", now, r.target, r.req_id, why)
+            c, n = self.cfg, self._late_n.get(r.target, 0)
+            self._late_n[r.target] = n + 1
+            wait = min(c.retry_after * c.retry_backoff ** n, max(c.retry_max, c.retry_after))
+            self.late[r.target] = now + wait if c.retry_after > 0 else float("inf")
+            self._goto(N, "continue_late", now, r.target, r.req_id, f"{why}; again in {wait:g} s" if wait else why)
 
     # -- helper ------------------------------------------------------------------------------
     def _decline(self, m: HelpRequest, now: float, reason: str) -> None:

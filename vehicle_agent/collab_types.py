@@ -26,6 +26,8 @@ class Config:
     peer_dead_after: float = 5.0  # s without claims from the owner of a handed-over target
     max_rounds: int = 3           # request rounds per target before the policy applies
     retry_after: float = 5.0      # s after "continue late" before asking again while still at risk (0: never)
+    retry_backoff: float = 2.0    # each further "continue late" of one target waits this many times longer ...
+    retry_max: float = 60.0       # ... up to this many s (a late target stops costing a round every 5 s)
     risk_margin: float = -5.0     # s added to a planned target's deadline for "at risk" (< 0: ask early,
                                   # a margin for prediction error; helpers keep their own deadlines by it too);
                                   # work taken over from a peer is at risk only past its deadline
@@ -39,6 +41,8 @@ class Config:
             raise ValueError(f"policy must be 'continue' or 'skip', got {self.policy!r}")
         if not self.offer_valid < self.award_timeout:
             raise ValueError("offer_valid must be shorter than award_timeout")
+        if not self.retry_backoff >= 1.0:
+            raise ValueError(f"retry_backoff must be at least 1, got {self.retry_backoff}")
 
 
 @dataclass(frozen=True)

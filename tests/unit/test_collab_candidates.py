@@ -56,11 +56,11 @@ def test_only_peers_that_might_make_the_deadline_are_asked():
 def test_award_goes_to_every_offerer_and_resends_only_to_the_helper():
     fsm = requester({2: reach_at(900.0), 3: reach_at(950.0)})
     req = one(fsm.handle(Forecast(((7, 130.0, 0),)), 10.0), HelpRequest)
-    fsm.handle(HelpOffer(req.req_id, 3, 1, 7, 95.0, 5.0, 3.0, 10.1), 10.1)
-    award = one(fsm.handle(HelpOffer(req.req_id, 2, 1, 7, 90.0, 5.0, 3.0, 10.1), 10.1), HelpAward)
-    assert award.helper == 2 and award.to == (2, 3)      # 3 learns its offer is void at once
+    fsm.handle(HelpOffer(req.req_id, 2, 1, 7, 95.0, 5.0, 3.0, 10.1), 10.1)
+    award = one(fsm.handle(HelpOffer(req.req_id, 3, 1, 7, 90.0, 5.0, 3.0, 10.1), 10.1), HelpAward)
+    assert award.helper == 3 and award.to == (3, 2)      # the helper first; 2 learns its offer is void at once
     again = one(fsm.poll(10.1 + fsm.cfg.award_retry), HelpAward)
-    assert again.to == (2,)
+    assert again.to == (3,)
 
 
 def test_the_bound_follows_activities_and_reach_slack():
@@ -185,3 +185,18 @@ def test_reach_is_recorded_so_the_re_run_asks_the_same_peers(tmp_path):
     rec.close()
     r = check(path)
     assert r.differences == [] and r.recorded == r.replayed >= 6, r.report()
+
+
+def test_a_target_still_late_is_asked_again_with_a_bounded_back_off():
+    """No candidate each time: continue late, and ask again after 5, 10, 20, 40, then every 60 s."""
+    fsm = requester({2: reach_at(-9000.0)}, retry_after=5.0, retry_backoff=2.0, retry_max=60.0, peer_dead_after=1e9)
+    now, asked = 10.0, []
+    while now < 260.0:
+        out = fsm.handle(Forecast(((7, 1e4, 0),)), now)
+        if any(isinstance(m, HelpRequest) for m in out):
+            asked.append(now)
+            assert fsm.state is State.NORMAL
+        now = round(now + 0.5, 1)
+    assert [b - a for a, b in zip(asked, asked[1:])] == [5.0, 10.0, 20.0, 40.0, 60.0, 60.0]
+    with pytest.raises(ValueError, match="retry_backoff"):
+        Config(retry_backoff=0.5)
