@@ -39,6 +39,7 @@ BLINK = 0.01           # probability of skipping an insertion place (SISR's blin
 SPLIT = 0.5            # probability of a split string (a kept substring in the removed range)
 SWAP_P = 0.05          # share of iterations that swap two UAVs' whole routes instead
 TAIL_P = 0.1           # share of iterations that exchange two routes' tails (2-opt*)
+EMPTY_P = 0.15         # share of iterations that empty a short route into the others
 ADAPT_EVERY = 50       # iterations between updates of the warp price lam
 FEASIBLE_SHARE = 0.5   # target share of visited plans without warp
 T0_REL, TF_REL = 1.0, 0.01    # temperatures, relative to the mean nearest-neighbour distance
@@ -208,22 +209,26 @@ class RuinRecreate:
         cost += ec
         return cost
 
-    def _best_place(self, c: int, lam: float) -> tuple[int, int]:
-        """(route, position) of the cheapest insertion of c, with SISR's blinks (each place
+    def _best_place(self, c: int, lam: float) -> tuple[int, int, float]:
+        """(route, position, cost) of the cheapest insertion of c, with SISR's blinks (each place
         skipped with probability BLINK)."""
         cost = self._price(c, lam)
         o = self.rng.randrange(BLINKS)
         cost[self.blink[o:o + self.S]] = np.inf
         k = int(cost.argmin())
         if not math.isfinite(cost[k]):                 # every place blinked: take the best anyway
-            k = int(self._price(c, lam).argmin())
+            cost = self._price(c, lam)
+            k = int(cost.argmin())
         if k >= self.n:
             m = k - self.n
-            return m, len(self.routes[m])
+            return m, len(self.routes[m]), float(cost[k])
         m = int(self.own_[k])
-        return m, self.routes[m].index(k)
+        return m, self.routes[m].index(k), float(cost[k])
 
-    def _recreate(self, removed: list[int], lam: float) -> None:
+    def _recreate(self, removed: list[int], lam: float, limit: float = math.inf) -> bool:
+        """Insert the removed targets one by one at their cheapest places. Insertions only add
+        cost (flight distances obey the triangle inequality, warp only grows), so once the cost
+        reaches `limit` (what the annealing rule would accept) the step is given up: False."""
         rng = self.rng
         u = rng.random()
         if u < 4 / 11:
@@ -234,10 +239,15 @@ class RuinRecreate:
             removed.sort(key=self.home.__getitem__, reverse=True)
         else:
             removed.sort(key=self.home.__getitem__)
+        cost = float(np.add.reduce(self.rd[self.n:])) + lam * float(np.add.reduce(self.rw[self.n:]))
         for c in removed:
-            m, q = self._best_place(c, lam)
+            m, q, dc = self._best_place(c, lam)
+            cost += dc
+            if cost >= limit:
+                return False
             self.routes[m].insert(q, c)
             self._refresh(m)
+        return True
 
     # -- ruin ----------------------------------------------------------------------------------
     def _unroute(self, targets: list[int]) -> None:
@@ -284,6 +294,26 @@ class RuinRecreate:
         for m in ruined:
             self._refresh(m)
         return removed, ruined
+
+    def _empty_route(self, limit: float) -> bool:
+        """Move every target of a short route (the shorter of two drawn) to the other routes.
+        Why: open routes pay a flight from each used UAV's start; string removals rarely empty
+        a route, since its last targets are cheapest where they are, so a plan using one UAV
+        too many stays so. False when given up (see _recreate)."""
+        full = [m for m in range(self.M) if self.routes[m]]
+        if len(full) < 2:
+            return False
+        a, b = self.rng.sample(full, 2)
+        m = a if len(self.routes[a]) <= len(self.routes[b]) else b
+        removed = self.routes[m]
+        self.routes[m] = []
+        self._unroute(removed)
+        self._refresh(m)
+        e = self.n + m
+        self.wbase[e] = np.inf                         # no place on route m itself
+        done = self._recreate(removed, self.lam, limit)
+        self.wbase[e] = 0.0
+        return done
 
     def _swap_routes(self) -> bool:
         """Give two UAVs each other's whole route (which UAV takes which cluster: a move that
@@ -350,17 +380,22 @@ class RuinRecreate:
         saved = [r[:] for r in self.routes]
         np.copyto(self.Fs, self.F)
         np.copyto(self.Is, self.I)
+        thr = self.cur - temp * math.log(self.rng.random() or 1e-300)    # accept below thr
         u = self.rng.random()
+        done = True
         if self.M > 1 and u < SWAP_P:
             self._swap_routes()
         elif self.M > 1 and u < SWAP_P + TAIL_P:
             self._tail_exchange()
+        elif self.M > 1 and u < SWAP_P + TAIL_P + EMPTY_P:
+            done = self._empty_route(thr + 1e-7 * abs(thr))
         else:
             removed, _ = self._ruin()
-            self._recreate(removed, self.lam)
-        nD, nW = float(self.rdist.sum()), float(self.rwarp.sum())
-        new = nD + self.lam * nW
-        if new < self.cur - temp * math.log(self.rng.random() or 1e-300):
+            done = self._recreate(removed, self.lam, thr + 1e-7 * abs(thr))
+        if done:
+            nD, nW = float(self.rdist.sum()), float(self.rwarp.sum())
+            new = nD + self.lam * nW
+        if done and new < thr:
             self.cur, self.D, self.Wt = new, nD, nW
             key = (nW > 0.0, nW if nW > 0 else nD)
             if key < self.best_key:

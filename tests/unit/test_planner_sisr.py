@@ -64,8 +64,9 @@ def test_cheapest_insertion_agrees_with_rescoring_every_place(end, monkeypatch):
                 rr._refresh(m)
         rr.routes = [r[:] for r in saved]
         rr._unroute([c])
-        m, q = rr._best_place(c, lam)
+        m, q, dc = rr._best_place(c, lam)
         assert costs[m, q] == pytest.approx(min(costs.values()), abs=1e-6)
+        assert dc == pytest.approx(costs[m, q], abs=1e-6)
 
 
 def test_distance_plans_are_seeded_and_checked():
