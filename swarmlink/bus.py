@@ -58,6 +58,21 @@ class BusCounters:
     callback_errors: int = 0    # exceptions raised by subscriber callbacks (logged, swallowed)
 
 
+class Inbox(queue.SimpleQueue):
+    """What `Bus.inbox` returns: queue.Queue's non-blocking API (put_nowait raises queue.Full at
+    maxsize; get_nowait, get(timeout=), empty, qsize) on the C SimpleQueue, ~20x cheaper per message
+    than queue.Queue's condition variables (every agent's inboxes carry every peer's claims)."""
+
+    def __init__(self, maxsize: int = 0):
+        super().__init__()
+        self.maxsize = maxsize
+
+    def put_nowait(self, item: Any) -> None:
+        if 0 < self.maxsize <= self.qsize():
+            raise queue.Full
+        super().put_nowait(item)
+
+
 class Subscription:
     """Handle of one subscription; `close()` undeclares it (idempotent)."""
 
@@ -209,11 +224,11 @@ class Bus:
         return self.subscribe_raw(key_expr, callback, lossy=False)
 
     def inbox(self, key_expr: str, types: tuple[type, ...] | None = None,
-              maxsize: int = 10000) -> tuple["queue.Queue[tuple[str, Any]]", Subscription]:
+              maxsize: int = 10000) -> tuple[Inbox, Subscription]:
         """A queue of (key, message) to poll from the caller's own thread; full queue -> dropped.
         `bus.on_mail(bus)`, if set, is called (on Zenoh's thread) after each message, so the caller
         can sleep until mail comes instead of polling."""
-        q: queue.Queue[tuple[str, Any]] = queue.Queue(maxsize)
+        q = Inbox(maxsize)
 
         def put(key: str, msg: Any) -> None:
             try:

@@ -36,6 +36,7 @@ class _Spec:
     version: int
     fields: tuple[tuple[str, Any, bool], ...]   # (field name, type hint, required)
     checks: tuple[tuple[str, Callable[[Any, str], Any], bool], ...] = ()   # compiled validators of `fields`
+    shareable: bool = False     # immutable all through (no dict or Any field): one decoded copy may serve all
 
 
 _REGISTRY: dict[tuple[str, int], _Spec] = {}
@@ -55,7 +56,8 @@ def message(name: str, version: int = 1) -> Callable[[type[T]], type[T]]:
         for f in dataclasses.fields(cls):
             required = f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
             fs.append((f.name, hints[f.name], required))
-        spec = _Spec(cls, name, version, tuple(fs), tuple((n, _compile(h), r) for n, h, r in fs))
+        spec = _Spec(cls, name, version, tuple(fs), tuple((n, _compile(h), r) for n, h, r in fs),
+                     all(_immutable(h) for _, h, _ in fs))
         _REGISTRY[(name, version)] = spec
         prev = _BY_CLASS.get(cls)
         if prev is None or version > prev.version:   # one class may also read older versions: the
@@ -65,6 +67,14 @@ def message(name: str, version: int = 1) -> Callable[[type[T]], type[T]]:
         return cls
 
     return wrap
+
+
+def _immutable(hint: Any) -> bool:
+    if hint in (int, float, str, bool, type(None)):
+        return True
+    origin = typing.get_origin(hint)
+    return origin in (tuple, typing.Union, types.UnionType) and all(
+        a is Ellipsis or _immutable(a) for a in typing.get_args(hint))
 
 
 def registered() -> list[tuple[str, int, type]]:
@@ -184,8 +194,30 @@ def _compile(hint: Any) -> Callable[[Any, str], Any]:
     return lambda v, where: _check(hint, v, where)
 
 
+_SHARED: dict[bytes, Any] = {}    # payload -> its decoded message, for types that are immutable all through
+_SHARED_MAX, _SHARED_SIZE = 1024, 4096
+
+
 def decode(payload: bytes | bytearray | memoryview | str) -> Any:
-    """Bytes -> the registered frozen dataclass. Raises only DecodeError, with a one-line reason."""
+    """Bytes -> the registered frozen dataclass. Raises only DecodeError, with a one-line reason.
+
+    Several sessions in one process (agents in one `swarm run`, a bench) each receive the same
+    sample, N^2 times for every agent's claims: a payload decoded lately into a message immutable
+    all through (frozen, no dict field) is handed out again instead of decoded again."""
+    if type(payload) is bytes and len(payload) <= _SHARED_SIZE:
+        hit = _SHARED.get(payload)
+        if hit is not None:
+            return hit
+        msg = _decode(payload)
+        if _BY_CLASS[type(msg)].shareable:
+            if len(_SHARED) >= _SHARED_MAX:
+                _SHARED.clear()
+            _SHARED[payload] = msg
+        return msg
+    return _decode(payload)
+
+
+def _decode(payload: bytes | bytearray | memoryview | str) -> Any:
     if len(payload) > MAX_PAYLOAD:
         raise DecodeError(f"payload too large ({len(payload)} bytes)")
     try:

@@ -151,3 +151,16 @@ def test_compiled_validators_keep_the_strict_rules():
                      (b'"owned":[],"time":"x"', "finite number"), (b'"owned":{}', "list")):
         with pytest.raises(DecodeError, match=why):
             decode(b'{"type":"claims","v":1,"uav":1,' + bad + b'}')
+
+
+def test_a_payload_heard_again_is_not_decoded_again_unless_it_holds_a_dict():
+    """Sessions in one process each receive every sample (every agent's claims, N^2): an immutable
+    message is handed out again; one with a dict field (a plan, a command's args) never is."""
+    from swarmlink.collab_messages import Claims
+    raw = encode(Claims(uav=4, owned=((1, 2),), time=3.0))
+    assert decode(raw) is decode(raw) and decode(raw) == Claims(uav=4, owned=((1, 2),), time=3.0)
+    plan = encode(M.GcsPlan(plan={"a": 1}))
+    p1, p2 = decode(plan), decode(plan)
+    assert p1 == p2 and p1 is not p2 and p1.plan is not p2.plan
+    with pytest.raises(DecodeError):
+        decode(raw[:-1])
