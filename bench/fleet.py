@@ -8,6 +8,7 @@
 2. `swarm run missions/demo.toml --speed 20`: its wall time and result (the CLI in a subprocess).
 
 Usage: .venv/bin/python bench/fleet.py [--sizes 5,50,250] [--no-demo] [--no-agents] [--emulator auto|process|thread]
+       [--agents auto|process|thread]
 Targets (issue 6): all flying in < 5 s for 250 vehicles; the demo at x20 in < 60 s.
 """
 from __future__ import annotations
@@ -39,7 +40,7 @@ def scenario(n: int):
     return sc.loads("\n".join(lines) + "\n", f"bench{n}.toml")
 
 
-def startup(n: int, agents: bool, emulator: str = "auto") -> dict:
+def startup(n: int, agents: bool, emulator: str = "auto", agent_mode: str = "auto") -> dict:
     from groundstation.fleet_run import RunInfo, fly
     s = scenario(n)
     info = RunInfo()
@@ -54,7 +55,8 @@ def startup(n: int, agents: bool, emulator: str = "auto") -> dict:
             f.stop_requested = True
     with tempfile.TemporaryDirectory() as d:
         fly(s, speed=1.0, record=os.path.join(d, "b.mcap"), live_file=False, plan_iterations=2000, info=info,
-            on_fleet=on_fleet, on_status=on_status, agents=agents, emulator=emulator)
+            on_fleet=on_fleet, on_status=on_status, agents=agents, emulator=emulator,
+            agent_mode=agent_mode)
     f = info.fleet
     base = marks["fleet"]
     row = {"vehicles": n, "ready": base}
@@ -83,12 +85,14 @@ def main() -> None:
     ap.add_argument("--no-agents", action="store_true", help="start-up without the per-UAV agents")
     ap.add_argument("--emulator", choices=("auto", "process", "thread"), default="auto",
                     help="where the emulator runs (default auto: a child process past 16 vehicles)")
+    ap.add_argument("--agents", choices=("auto", "process", "thread"), default="auto", dest="agent_mode",
+                    help="where the agents run (default auto: a child process past 16 vehicles)")
     a = ap.parse_args()
     cols = ["ready", "connected", "uploaded", "verified", "take_off_accepted", "flying", "started"]
     print("Start-up, wall seconds since `swarm run` began (ready = plan + emulator + agents + hub + recorder):")
     print(f"{'vehicles':>8} " + " ".join(f"{c:>17}" for c in cols))
     for n in [int(x) for x in a.sizes.split(",") if x]:
-        r = startup(n, not a.no_agents, a.emulator)
+        r = startup(n, not a.no_agents, a.emulator, a.agent_mode)
         print(f"{n:>8} " + " ".join(f"{r.get(c, float('nan')):>17.2f}" for c in cols), flush=True)
     if not a.no_demo:
         d = demo()

@@ -190,10 +190,15 @@ class Emulation:
         due = self.next_due <= t + 1e-9
         if not due.any():
             return
-        self.next_due[due] += self.intervals[due]
+        step = self.intervals
+        if self._transfers:               # receiving a mission: streams slowed down (not HEARTBEAT)
+            step = step.copy()
+            for i in self._transfers:
+                step[i, 1:] *= self.vehicles[i].p.stream_slowdown
+        self.next_due[due] += step[due]
         behind = self.next_due <= t
         if behind.any():
-            self.next_due[behind] = t + self.intervals[behind]
+            self.next_due[behind] = t + step[behind]
         live = self.listening & ~self.fleet.frozen & (self.down_until <= t)
         due &= live[:, None]
         frames = self._frames

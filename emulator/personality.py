@@ -16,6 +16,11 @@ class Personality:
     modes: dict[str, int] = {}
     capabilities = 0
     home_is_item0 = False
+    # mission upload pacing of the vehicle side: re-request an item after this long without it, so
+    # many times, then cancel the transfer
+    mission_item_timeout = 0.25
+    mission_retries = 5
+    stream_slowdown = 1.0            # periodic streams (not HEARTBEAT) this many times slower while uploading
 
     def base_mode(self, mode: int, armed: bool) -> int:
         raise NotImplementedError
@@ -51,6 +56,14 @@ class ArduCopter(Personality):
                     | M.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY)
     flight_sw_version = (4 << 24) | (5 << 16) | (7 << 8) | 255      # 4.5.7 official
     home_is_item0 = True
+    # MissionItemProtocol::update: re-request after 1 s (wp_recv_timeout_ms = 1000 + stream
+    # slowdown), cancel after 8 s without an item (upload_timeout_ms); a 0.25 s re-request made a
+    # ground station that was merely slow (250 uploads on two cores) get every item three times
+    mission_item_timeout = 1.0
+    mission_retries = 7
+    # GCS_MAVLINK::stream_trigger: "send at a much lower rate while handling waypoints" (rate x0.25
+    # while waypoint_receiving); HEARTBEAT is not a stream
+    stream_slowdown = 4.0
 
     def base_mode(self, mode: int, armed: bool) -> int:
         b = M.MAV_MODE_FLAG_STABILIZE_ENABLED | M.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED | M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED

@@ -53,7 +53,10 @@ class EmulatorProcess:
         self.stats: dict = {}
 
     # ---- lifecycle --------------------------------------------------------------------------------
-    def start(self) -> "EmulatorProcess":
+    def spawn(self) -> "EmulatorProcess":
+        """Start the child and hand it the config, without waiting for it (start() waits)."""
+        if self.proc is not None:
+            return self
         self.config.validate()
         self.proc = subprocess.Popen([self.python, "-m", "emulator.process"], stdin=subprocess.PIPE,
                                      stdout=subprocess.PIPE, stderr=subprocess.PIPE, close_fds=True)
@@ -64,6 +67,16 @@ class EmulatorProcess:
         try:
             self.proc.stdin.write(base64.b64encode(pickle.dumps((self.config, self.speed))) + b"\n")
             self.proc.stdin.flush()
+        except (BrokenPipeError, OSError):
+            pass                                 # gone already: start() says why
+        return self
+
+    def start(self) -> "EmulatorProcess":
+        """The child up, every vehicle's socket bound (spawned first if spawn() was not called)."""
+        if self._addresses:
+            return self
+        try:
+            self.spawn()
             msg = self._next(self.start_timeout)
             if msg is None or "ready" not in msg:
                 why = (msg or {}).get("error") or self._why_gone()

@@ -27,7 +27,9 @@ class Vehicle:
     def __init__(self, index: int, spec, personality, fleet, packer, world):
         self.i, self.spec, self.p, self.fleet, self.packer, self.world = index, spec, personality, fleet, packer, world
         self.sysid = spec.sysid
-        self.mission = MissionServer(spec.sysid, 1, capacity=world.capacity)
+        self.mission = MissionServer(spec.sysid, 1, capacity=world.capacity,
+                                     item_timeout=personality.mission_item_timeout,
+                                     retries=personality.mission_retries)
         self.params = {n: (float(v), t) for n, v, t in personality.params(spec)}
         self.param_names = [n for n, _, _ in personality.params(spec)]
         self.mode = personality.STABILIZE

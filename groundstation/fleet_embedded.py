@@ -1,4 +1,4 @@
-"""`swarm run` on embedded defaults: the emulator, one agent per UAV and a Zenoh hub, all in this process.
+"""`swarm run` on embedded defaults: the emulator, one agent per UAV and a Zenoh hub, started by the command.
 
 This is the one ground-station module that starts the other two packages (design.md: "the CLI may
 start all three"); groundstation.fleet itself only speaks MAVLink and the bus, so it flies real
@@ -25,6 +25,11 @@ vehicles' telemetry and mission answers no longer wait for this process's GIL) p
 vehicles, or always with `emulator="process"`; `emulator="thread"` keeps it in this process
 (emulator.Emulator, as tests that look at its ground truth want). Its frames are recorded by the
 ground-station side of each link, as a real vehicle's would be.
+
+Past POOL_ABOVE agents, or with `agent_mode="process"`, the agents run in one child process too
+(vehicle_agent.pool_process.AgentProcess: an AgentPool on a Zenoh client session to the hub over
+tcp/127.0.0.1, MAVLink to the emulator over UDP, as real agents would); their frames come back
+over a pipe to this recorder (link "agent<uav>"), and stop_agent() tells the child.
 """
 from __future__ import annotations
 
@@ -74,10 +79,14 @@ def profile(scenario: Scenario, uid: int):
 class Embedded:
     def __init__(self, scenario: Scenario, *, speed: float = 1.0, collab: bool = True, agents: bool = True,
                  recorder=None, zenoh_listen: str | None = None, signing_key: bytes | None = None,
-                 agent_config: Any = None, emulator_kw: dict | None = None, emulator: str = "auto"):
-        if emulator not in EMULATOR_MODES:
-            raise ValueError(f"emulator must be one of {', '.join(EMULATOR_MODES)}, not {emulator!r}")
-        self.emulator_mode = emulator
+                 agent_config: Any = None, emulator_kw: dict | None = None, emulator: str = "auto",
+                 agent_mode: str = "auto"):
+        for name, mode in (("emulator", emulator), ("agent_mode", agent_mode)):
+            if mode not in EMULATOR_MODES:
+                raise ValueError(f"{name} must be one of {', '.join(EMULATOR_MODES)}, not {mode!r}")
+        self.emulator_mode, self.agent_mode = emulator, agent_mode
+        self.agent_proc = None                # the agents' child process (agent_mode "process")
+        self._stopped_agents: set[int] = set()
         self.scenario, self.speed, self.collab, self.with_agents = scenario, speed, collab, agents
         self.recorder, self.zenoh_listen, self.signing_key = recorder, zenoh_listen, signing_key
         self.agent_config, self.emulator_kw = agent_config, emulator_kw or {}
@@ -90,6 +99,9 @@ class Embedded:
         self.shared = None                    # SharedInboxes of the agents' buses
         self._retired: list = []              # pooled agents of lost vehicles: no longer stepped
         self._lock = threading.Lock()
+        self._pool_started = False
+        self._plan_watch = None
+        self._prestarted = False
 
     @property
     def in_process(self) -> bool:
@@ -98,19 +110,44 @@ class Embedded:
             return len(self.scenario.uavs) <= PROCESS_ABOVE
         return self.emulator_mode == "thread"
 
-    def start(self) -> "Embedded":
-        from emulator import Emulator, RealClock
+    @property
+    def agents_in_process(self) -> bool:
+        """Whether the agents run in this process (else in one child process, vehicle_agent.pool_process)."""
+        if self.agent_mode == "auto":
+            return len(self.scenario.uavs) <= POOL_ABOVE
+        return self.agent_mode == "thread"
+
+    def set_recorder(self, recorder) -> None:
+        """The recorder, when it exists only after prestart() (it is opened once the plan is made)."""
+        self.recorder = recorder
+        if self.agent_proc is not None:
+            self.agent_proc.recorder = recorder
+
+    def prestart(self) -> "Embedded":
+        """Start the child processes (emulator, agents) now, without waiting for them: their
+        interpreters import and the emulator binds its sockets while the caller plans."""
         from emulator.process import EmulatorProcess
         from groundstation.commands.emulate import scenario_config
+        if self._prestarted:
+            return self
+        self._prestarted = True
         try:
-            cfg = scenario_config(self.scenario, 0, signing_key=self.signing_key, **self.emulator_kw)
-            if self.in_process:
-                self.emulator = Emulator(cfg, clock=RealClock(self.speed)).start()
-            else:
-                self.emulator = EmulatorProcess(cfg, speed=self.speed).start()
-            for u in self.scenario.uavs:
-                host, port = self.emulator.address(u.id)
-                self.addresses[u.id] = f"udpout:{host}:{port}"
+            if not self.in_process:
+                cfg = scenario_config(self.scenario, 0, signing_key=self.signing_key, **self.emulator_kw)
+                self.emulator = EmulatorProcess(cfg, speed=self.speed).spawn()
+            if self.with_agents and not self.agents_in_process:
+                from vehicle_agent.pool_process import AgentProcess
+                self.agent_proc = AgentProcess(recorder=self.recorder)
+        except BaseException:
+            self.stop()
+            raise
+        return self
+
+    def start(self) -> "Embedded":
+        from emulator import Emulator, RealClock
+        from groundstation.commands.emulate import scenario_config
+        try:
+            self.prestart()
             if self.zenoh_listen:
                 cfg = BusConfig.router(self.zenoh_listen)
                 session = open_session(cfg)
@@ -121,7 +158,24 @@ class Embedded:
             if self.recorder is not None:
                 from swarmlink import bus_keys
                 self.recorder.attach(self.bus, bus_keys.mission_all(self.scenario.mission.name))
-            if self.with_agents:
+            if self.in_process:
+                emu_cfg = scenario_config(self.scenario, 0, signing_key=self.signing_key, **self.emulator_kw)
+                self.emulator = Emulator(emu_cfg, clock=RealClock(self.speed)).start()
+            else:
+                self.emulator.start()
+            for u in self.scenario.uavs:
+                host, port = self.emulator.address(u.id)
+                self.addresses[u.id] = f"udpout:{host}:{port}"
+            if self.agent_proc is not None:
+                pooled = len(self.scenario.uavs) > POOL_ABOVE
+                self.agent_proc.configure(self.endpoint.replace("/0.0.0.0:", "/127.0.0.1:"),
+                                          [(profile(self.scenario, u.id), self.addresses[u.id])
+                                           for u in self.scenario.uavs], collab=self.collab,
+                                          config=self.agent_config, signing_key=self.signing_key,
+                                          wait_for_plan=pooled, start_on_plan=pooled)
+                # not waited for: the agents matter from the plan on (published once the vehicles
+                # fly), a child that fails is logged at once and counted in agent_errors()
+            elif self.with_agents:
                 self._start_agents()
         except BaseException:
             self.stop()
@@ -143,11 +197,28 @@ class Embedded:
                              config=self.agent_config or Config(), wait_for_plan=pooled)
             self.agents[u.id] = a if pooled else a.start()
         if pooled:
+            from swarmlink import bus_keys
             from vehicle_agent.pool import AgentPool
-            self.pool = AgentPool(list(self.agents.values())).start()
+            self.pool = AgentPool(list(self.agents.values()))
+            # stepped from the plan on: before it they would only parse their autopilots' telemetry
+            # (and double what the emulator sends) while the ground station uploads
+            self._plan_watch = self.bus.subscribe_raw(bus_keys.gcs(self.scenario.mission.name, "plan"),
+                                                      lambda key, data: self._start_pool(), lossy=False)
+
+    def _start_pool(self) -> None:
+        with self._lock:
+            if self.pool is not None and not self._pool_started:
+                self._pool_started = True
+                self.pool.start()
 
     def stop_agent(self, uav: int) -> None:
         """The agent of a lost vehicle dies with it (it would otherwise keep claiming its targets)."""
+        if self.agent_proc is not None:
+            if uav not in self._stopped_agents:
+                self._stopped_agents.add(uav)
+                log.info("stopping the agent of UAV %s", uav)
+                self.agent_proc.stop_agent(uav)
+            return
         with self._lock:
             a = self.agents.pop(uav, None)
         if a is None:
@@ -161,9 +232,18 @@ class Embedded:
         a.bus.close()
 
     def agent_errors(self) -> int:
+        if self.agent_proc is not None:       # a child that failed counts as one error
+            return self.agent_proc.errors + (self.agent_proc.error is not None)
         return sum(a.errors for a in list(self.agents.values()) + self._retired)
 
     def stop(self) -> None:
+        if self.agent_proc is not None:
+            self.agent_proc.stop()            # its last frames reach the recorder before it closes
+        if self._plan_watch is not None:
+            self._plan_watch.close()
+            self._plan_watch = None
+        with self._lock:
+            self._pool_started = True         # a late plan must not start it now
         if self.pool is not None:
             self.pool.stop()                  # stops every agent still in it
             for a in self._retired:
@@ -171,6 +251,7 @@ class Embedded:
             for a in list(self.agents.values()) + self._retired:
                 a.bus.close()
             self.agents, self._retired = {}, []
+            self.pool = None
         for uav in list(self.agents):
             self.stop_agent(uav)
         if self.shared is not None:

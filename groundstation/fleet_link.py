@@ -52,7 +52,8 @@ class VehicleLink:
 
     def __init__(self, sysid: int, address: str, origin: tuple[float, float, float], *, speed: float = 1.0,
                  signing_key: bytes | None = None, wall: Callable[[], float] = time.monotonic,
-                 recorder=None, compid: int = 1, item_timeout: float = 0.25, retries: int = 5):
+                 recorder=None, compid: int = 1, item_timeout: float = 0.25, retries: int = 5,
+                 request_heartbeat: bool = True):
         self.sysid, self.address, self.origin, self.speed, self.wall = sysid, address, origin, speed, wall
         self.target = (sysid, compid)
         self.conn = open_connection(address, GCS_SYSID, GCS_COMPID, signing_key)
@@ -80,6 +81,10 @@ class VehicleLink:
         self.boot_s: float | None = None
         self._boot_wall = 0.0
         self.statustext: list[str] = []
+        # ask for a HEARTBEAT with our first datagram (MAV_CMD_REQUEST_MESSAGE) instead of waiting up
+        # to a second for the vehicle's own 1 Hz one; a vehicle that does not support it sends
+        # its next one as usual
+        self._ask_heartbeat = request_heartbeat
 
     # -- clocks ----------------------------------------------------------------------------------
     def sim_now(self) -> float | None:
@@ -125,6 +130,9 @@ class VehicleLink:
         self.commands.timeout = max(COMMAND_TIMEOUT, self.mission.item_timeout)
 
     def poll(self, now: float) -> None:
+        if self._ask_heartbeat and not self.heard:
+            self._ask_heartbeat = False         # sent by commands.poll below, after our heartbeat
+            self.commands.send_long(M.MAV_CMD_REQUEST_MESSAGE, (M.MAVLINK_MSG_ID_HEARTBEAT,))
         for mach in self.machines:
             out = mach.poll(now)
             if out:

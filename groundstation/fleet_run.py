@@ -6,7 +6,8 @@ It plans, opens the recorder, starts the embedded emulator + agents + Zenoh hub 
 vehicles given as {sysid: address}), runs the fleet runtime, and always stops what it started.
 `on_fleet(fleet)` is called once the runtime exists (tests use it to act during the run),
 `on_status(fleet)` every status period (the live view). `emulator`: "auto" (a child process past
-fleet_embedded.PROCESS_ABOVE vehicles, else a thread), "process" or "thread".
+fleet_embedded.PROCESS_ABOVE vehicles, else a thread), "process" or "thread"; `agent_mode` the same for
+the agents (a child process past fleet_embedded.POOL_ABOVE).
 """
 from __future__ import annotations
 
@@ -44,19 +45,31 @@ def fly(scenario: Scenario, *, speed: float = 1.0, collab: bool = True, record: 
         on_fleet: Callable[[Fleet], None] | None = None, on_status: Callable[[Fleet], None] | None = None,
         on_phase: Callable[[str], None] | None = None, info: RunInfo | None = None,
         agent_config: Any = None, objective: str = "time", plan_iterations: int | None = None,
-        connect_timeout: float = 15.0, zenoh_secure: str | None = None, emulator: str = "auto") -> dict:
+        connect_timeout: float = 15.0, zenoh_secure: str | None = None, emulator: str = "auto",
+        agent_mode: str = "auto") -> dict:
     from groundstation.planner import plan as make_plan
     from swarmlink.recorder import Recorder
 
     info = info if info is not None else RunInfo()
     say = on_phase or (lambda s: log.info(s))
-    say(f"planning {len(scenario.targets)} targets for {len(scenario.uavs)} UAVs")
-    plan = make_plan(scenario, objective=objective, solver="sa", seed=seed, time_limit=plan_time,
-                     max_iter=plan_iterations)
-    info.plan = plan
-    path = record or default_record_path(scenario)
-    rec = Recorder(path)
     emb = None
+    if connect is None:
+        from groundstation.fleet_embedded import Embedded
+        # child processes (the emulator, the agents past 16 vehicles) start while we plan
+        emb = Embedded(scenario, speed=speed, collab=collab, agents=agents, zenoh_listen=zenoh_listen,
+                       signing_key=signing_key, agent_config=agent_config, emulator=emulator,
+                       agent_mode=agent_mode).prestart()
+    try:
+        say(f"planning {len(scenario.targets)} targets for {len(scenario.uavs)} UAVs")
+        plan = make_plan(scenario, objective=objective, solver="sa", seed=seed, time_limit=plan_time,
+                         max_iter=plan_iterations)
+        path = record or default_record_path(scenario)
+        rec = Recorder(path)
+    except BaseException:
+        if emb is not None:
+            emb.stop()
+        raise
+    info.plan = plan
     bus = None
     fleet = None
     try:
@@ -64,13 +77,11 @@ def fly(scenario: Scenario, *, speed: float = 1.0, collab: bool = True, record: 
         rec.write_run_info(scenario=scenario.mission.name, vehicles=len(scenario.uavs),
                            targets=len(scenario.targets), seed=seed, scenario_toml=dumps(scenario),
                            plan=plan.to_dict(), extra=extra)
-        if connect is None:
-            from groundstation.fleet_embedded import Embedded
+        if emb is not None:
             say(f"starting the emulator ({len(scenario.uavs)} vehicles, speed x{speed:g}), "
                 f"{'agents, ' if agents else ''}Zenoh hub")
-            emb = Embedded(scenario, speed=speed, collab=collab, agents=agents, recorder=rec,
-                           zenoh_listen=zenoh_listen, signing_key=signing_key, agent_config=agent_config,
-                           emulator=emulator).start()
+            emb.set_recorder(rec)
+            emb.start()
             addresses, bus, endpoint = emb.addresses, emb.bus, emb.endpoint
         else:
             from swarmlink import bus_keys

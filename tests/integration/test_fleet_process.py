@@ -1,6 +1,6 @@
-"""`swarm run` with the emulator in a child process (what it does past 16 vehicles): the same whole run
-as test_run_lost (a vehicle fails, its targets go to the others), its agent stopped, every
-ground-station link recorded, and the child reaped."""
+"""`swarm run` with the emulator and the agents in child processes (what it does past 16 vehicles): the
+same whole run as test_run_lost (a vehicle fails, its targets go to the others), its agent stopped
+by the child, every link recorded (the agents' frames come back over a pipe), both children reaped."""
 from __future__ import annotations
 
 from groundstation import scenario as sc
@@ -8,22 +8,27 @@ from groundstation.fleet_run import RunInfo, fly
 from test_run_lost import SCENARIO, _events
 
 
-def test_child_emulator_run_completes_a_lost_vehicles_targets(tmp_path, monkeypatch):
+def test_child_processes_run_completes_a_lost_vehicles_targets(tmp_path, monkeypatch, caplog):
+    import logging
+    caplog.set_level(logging.INFO, logger="vehicle_agent")
     import groundstation.fleet_embedded as fe
     started = []
     real = fe.Embedded.start
 
     def spy(self):
         out = real(self)
-        started.append(self.emulator)
+        started.append((self.emulator, self.agent_proc))
         return out
     monkeypatch.setattr(fe.Embedded, "start", spy)
     s = sc.loads(SCENARIO, "lost.toml")
     info = RunInfo()
     mcap = str(tmp_path / "lost.mcap")
-    r = fly(s, speed=20, record=mcap, live_file=False, plan_iterations=5000, info=info, emulator="process")
-    (emu,) = started
+    r = fly(s, speed=20, record=mcap, live_file=False, plan_iterations=5000, info=info, emulator="process",
+            agent_mode="process")
+    ((emu, agents),) = started
     assert type(emu).__name__ == "EmulatorProcess" and emu.proc is None and emu.error is None   # reaped
+    assert type(agents).__name__ == "AgentProcess" and agents.proc is None and agents.error is None
+    assert "vehicle_agent: stopping the agent of UAV 1" in caplog.text       # said by the child
     assert info.fleet.vehicles[1].lost
     assert r["targets_completed"] == 4 and r["late_targets"] == 0, r
     assert [e["state"] for e in _events(mcap, "link") if e["uav"] == 1] == ["up", "lost"]

@@ -61,3 +61,35 @@ def test_item_timeout_tracks_the_round_trip_and_ignores_resent_questions():
     finally:
         vl.close()
         sock.close()
+
+
+def test_first_poll_sends_our_heartbeat_then_asks_for_the_vehicles():
+    clock, sock = Clock(), socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", 0))
+    sock.settimeout(5.0)                         # safety net only
+    vl = VehicleLink(1, f"udpout:127.0.0.1:{sock.getsockname()[1]}", (47.0, 8.0, 500.0), wall=clock)
+    try:
+        vl.poll(clock())
+        rx = M.MAVLink(None)
+        got = []
+        while len(got) < 2:
+            got += rx.parse_buffer(sock.recv(4096)) or []
+        assert got[0].get_type() == "HEARTBEAT" and got[1].get_type() == "COMMAND_LONG"
+        assert (got[1].command, got[1].param1) == (M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_HEARTBEAT)
+        hb = M.MAVLink_heartbeat_message(M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_ARDUPILOTMEGA, 0, 0, 0, 3)
+        sock.sendto(vehicle_frame(hb), vl.conn.conn.port.getsockname())
+        end = time.monotonic() + 5.0
+        while not vl.heard and time.monotonic() < end:
+            vl.receive()
+        assert vl.heard
+        clock.t += 0.01
+        vl.poll(clock())                         # asked once only
+        sock.settimeout(0.2)
+        try:
+            later = rx.parse_buffer(sock.recv(4096)) or []
+        except socket.timeout:
+            later = []
+        assert not any(m.get_type() == "COMMAND_LONG" and m.command == M.MAV_CMD_REQUEST_MESSAGE for m in later)
+    finally:
+        vl.close()
+        sock.close()
