@@ -1,23 +1,21 @@
 """The collaboration state machine of one UAV (paper Figs. 3 and 5), sans-IO and table-driven.
 
-Fed events and a clock - `handle(event, now)`, `poll(now)` - it returns what to do: bus messages
-to publish (swarmlink.collab_messages) and mission actions (InsertWork, RemoveWork) for the runtime;
-those values, the Config and the local events are in vehicle_agent/collab_types.py.
-It knows nothing of Zenoh, MAVLink or threads; like h11's _state.py every (state, event) pair it
-accepts is a row of TRANSITIONS below, and any other pair raises CollabProtocolError.
+Fed events and a clock - `handle(event, now)`, `poll(now)` - it returns what to do: bus messages to
+publish (swarmlink.collab_messages) and mission actions (InsertWork, RemoveWork) for the runtime
+(those, the Config and the local events: vehicle_agent/collab_types.py). It knows nothing of Zenoh,
+MAVLink or threads; like h11's _state.py every (state, event) pair it accepts is a row of
+TRANSITIONS below, and any other pair raises CollabProtocolError.
 
-Roles. As a requester: on a Forecast whose predicted end of an owned target passes its deadline,
-ask for help with the remaining activities (REQUESTING) - only the candidates (paper: SetC_k): live
-peers (heard in claims within `peer_dead_after`) whose straight flight from where their claims put
-them could still finish the work by the deadline (`candidates`; no candidate: the policy at once) -
-collect offers until every candidate has answered - an offer or a decline - or for at most
-`offer_window`, award the best (AWARDING) and resend the award until the helper answers; accepted -> drop the work and
-watch the helper until the target is done; refused or silent -> take the target back and retry a
-new round, up to `max_rounds`, then apply the policy (continue late - and ask again after
-`retry_after` if still at risk, each time `retry_backoff` x longer up to `retry_max` - or skip and report). As a
-helper: offer only when the estimator (flight model + own deadlines) says the work fits in its
-slack (OFFERED), else decline at once (also when busy in another conversation), and on the award insert the work into its mission (ACCEPTING) and acknowledge
-only once the mission holds it.
+Requester: on a Forecast whose predicted end of an owned target passes its deadline, ask for the
+remaining activities (REQUESTING) only the candidates (paper: SetC_k; `candidates`: live peers whose
+straight flight from where their claims put them could still make the deadline; none: the policy
+at once), until every candidate answered (offer or decline) or `offer_window`; award the best
+(AWARDING), resending until the helper answers; accepted -> drop the work, watch the helper until it
+is done; refused or silent -> take it back, a new round, up to `max_rounds`, then the policy
+(continue late, asking again after `retry_after`, each time `retry_backoff` x longer up to
+`retry_max`; or skip and report). Helper: offer only when the estimator (flight model + own
+deadlines) says the work fits its slack (OFFERED), else decline at once (also when busy elsewhere);
+awarded: insert the work into its mission (ACCEPTING), acknowledge once the mission holds it.
 
 Exactly once rests on ownership epochs: each change of owner bumps the target's epoch (kept in the
 mission's slack metadata, so it survives restarts); agents publish their claims; when two agents
@@ -28,14 +26,15 @@ an epoch above the one it awarded, so a late or forgotten acceptance always lose
 from __future__ import annotations
 
 from collections import OrderedDict
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from enum import Enum
 from typing import Iterable
 
 from swarmlink.collab_messages import (Claims, HelpAck, HelpAward, HelpDecline, HelpOffer, HelpRequest,
                                        TargetDone, TargetSkipped, Transition)
 from vehicle_agent.collab_types import (Config, Estimator, Forecast, InsertWork, Owned, Quote,  # noqa: F401
-                                        RemoveWork, Vec3, WorkFinished, WorkInserted, earliest_finish)
+                                        RemoveWork, Vec3, Watch as _Watch, WorkFinished, WorkInserted,
+                                        earliest_finish)
 
 
 class State(str, Enum):
@@ -68,7 +67,7 @@ TRANSITIONS: dict[tuple[State, type], str] = {
     **{(s, HelpAward): "_award_from_memory" for s in (N, RQ, AW, AC)},
     (N, HelpRequest): "_consider_request",      # normal -> offered (if it fits the slack)
     (OF, HelpRequest): "_repeat_offer",         # a duplicate request: the offer may have been lost
-    (RQ, HelpOffer): "_collect_offer",          # requesting -> awarding once every live peer answered
+    (RQ, HelpOffer): "_collect_offer",          # requesting -> awarding once every candidate answered
     (RQ, HelpDecline): "_collect_decline",
     (AW, HelpAck): "_on_ack",                   # awarding -> normal (handed over) | new round | policy
     (OF, HelpAward): "_on_award",               # offered -> accepting | normal (went to another)
@@ -77,14 +76,6 @@ TRANSITIONS: dict[tuple[State, type], str] = {
 # state -> handler run by poll() for its timer
 TIMERS: dict[State, str] = {RQ: "_offers_closed", AW: "_award_timer", OF: "_offer_expired",
                             AC: "_insert_expired"}
-
-
-@dataclass
-class _Watch:                # a target handed over: followed until it is closed
-    helper: int
-    epoch: int
-    owned: Owned
-    confirmed: float
 
 
 class CollabFSM:
@@ -345,11 +336,10 @@ class CollabFSM:
         best = min(self._offers.values(), key=lambda m: (m.finish, m.detour, m.helper))
         self._award = HelpAward(req_id=r.req_id, requester=self.uav, helper=best.helper, target=r.target,
                                 epoch=o.epoch + 1, activities=r.activities, position=r.position,
-                                deadline=r.deadline, time=now,   # the helper first: it has work to do
-                                to=(best.helper, *sorted(h for h in self._offers if h != best.helper)))
+                                deadline=r.deadline, time=now, to=(best.helper,))   # the others: see _void
         self._timer, self._until = now + self.cfg.award_retry, now + self.cfg.award_timeout
         self._goto(AW, "award", now, r.target, r.req_id, f"helper {best.helper} of {len(self._offers)} offers"
-                   f"{'' if now >= self._timer else ', all live peers answered'}")
+                   f"{'' if now >= self._timer else ', every candidate answered'}")
         self._out.append(self._award)
 
     def _award_timer(self, now: float) -> None:
@@ -368,7 +358,15 @@ class CollabFSM:
         else:
             self._take_back(now, "refused")
 
+    def _void(self, now: float) -> None:
+        """The award, once settled, to the other offerers: their offers are void (sent after the
+        handover, not with the award, so their turning back never delays the helper's work)."""
+        others = tuple(sorted(h for h in self._offers if h != self._award.helper))
+        if others:
+            self._out.append(replace(self._award, time=now, to=others))
+
     def _handed_over(self, now: float, how: str) -> None:
+        self._void(now)
         a = self._award
         o = self.owned.get(a.target)
         self.granted += 1
@@ -380,6 +378,7 @@ class CollabFSM:
 
     def _take_back(self, now: float, why: str) -> None:
         """No (certain) acceptance: own the target again above the awarded epoch, then retry or give up."""
+        self._void(now)
         a = self._award
         o = self.owned.get(a.target)
         if o is not None:

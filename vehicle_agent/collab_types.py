@@ -61,6 +61,15 @@ class Quote:
     detour: float
 
 
+@dataclass
+class Watch:
+    """A target the FSM handed over: followed until it is closed (confirmed: helper's claims last held it)."""
+    helper: int
+    epoch: int
+    owned: Owned
+    confirmed: float
+
+
 # Local events (from the runtime)
 @dataclass(frozen=True)
 class Forecast:

@@ -13,7 +13,7 @@ import time
 from swarmlink import bus_keys as K
 from swarmlink.bus import Bus
 from swarmlink.bus_config import BusConfig, open_hub
-from swarmlink.collab_messages import COLLAB_TYPES, HelpDecline, HelpOffer, Transition, topic, topics
+from swarmlink.collab_messages import COLLAB_TYPES, HelpDecline, HelpOffer, Transition, publish, topics
 from vehicle_agent.collab_fsm import CollabFSM, Config, Forecast, InsertWork, Owned, Quote, WorkInserted
 
 MISSION = "itest"
@@ -44,7 +44,7 @@ def test_round_ends_when_every_live_peer_answered():
                         handed.set()
                 if isinstance(m, (HelpOffer, HelpDecline)) and m.helper == 3:
                     seen.append(m)
-                buses[u].publish(topic(m, MISSION), m)
+                publish(buses[u], m, MISSION)             # as agents: requests in each candidate's inbox
 
     def cb(u: int):
         def on(key, msg):
@@ -55,7 +55,7 @@ def test_round_ends_when_every_live_peer_answered():
 
     try:
         for u, b in buses.items():
-            for k in K.collab_broadcast(MISSION) + (K.collab_inbox(MISSION, u), K.all_claims(MISSION)):
+            for k in K.collab_agent(MISSION, u) + (K.all_claims(MISSION),):
                 b.subscribe(k, cb(u), types=COLLAB_TYPES)
         deadline = time.monotonic() + 30.0
         while len(fsms[1].live_peers(time.monotonic())) < 3 and time.monotonic() < deadline:
@@ -75,6 +75,6 @@ def test_round_ends_when_every_live_peer_answered():
             b.close()
         hub.close()
     award = next(m for m in seen if isinstance(m, Transition) and m.event == "award")
-    assert "helper 4 of 2 offers, all live peers answered" in award.note      # earliest finisher, no wait
+    assert "helper 4 of 2 offers, every candidate answered" in award.note      # earliest finisher, no wait
     assert any(isinstance(m, HelpDecline) and m.reason == "no_slack" for m in seen)
     assert 7 not in fsms[1].owned and fsms[4].owned[7].epoch == 1

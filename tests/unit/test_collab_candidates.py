@@ -53,14 +53,35 @@ def test_only_peers_that_might_make_the_deadline_are_asked():
     assert award.helper == 2 and award.to == (2,) and fsm.state is State.AWARDING
 
 
-def test_award_goes_to_every_offerer_and_resends_only_to_the_helper():
+def test_the_award_goes_to_the_helper_and_the_other_offerers_learn_once_it_is_settled():
+    """Their turning back (not_chosen) would otherwise sit between the award and the helper's work."""
+    from swarmlink.collab_messages import HelpAck
+    fsm = requester({2: reach_at(900.0), 3: reach_at(950.0), 4: reach_at(980.0)})
+    req = one(fsm.handle(Forecast(((7, 130.0, 0),)), 10.0), HelpRequest)
+    fsm.handle(HelpOffer(req.req_id, 2, 1, 7, 95.0, 5.0, 3.0, 10.1), 10.1)
+    fsm.handle(HelpOffer(req.req_id, 4, 1, 7, 99.0, 5.0, 3.0, 10.1), 10.1)
+    award = one(fsm.handle(HelpOffer(req.req_id, 3, 1, 7, 90.0, 5.0, 3.0, 10.1), 10.1), HelpAward)
+    assert award.helper == 3 and award.to == (3,)
+    assert one(fsm.poll(10.1 + fsm.cfg.award_retry), HelpAward).to == (3,)          # resent to it alone
+    out = fsm.handle(HelpAck(req.req_id, 3, 1, 7, award.epoch, True, 10.5), 10.5)
+    void = one(out, HelpAward)
+    assert void.helper == 3 and void.to == (2, 4) and fsm.state is State.NORMAL
+    # an offerer that hears it is free again at once
+    peer = CollabFSM(2, [], lambda r, t: None, Config())
+    peer._offer, peer._req, peer.state = HelpOffer(req.req_id, 2, 1, 7, 95.0, 5.0, 3.0, 10.1), req, State.OFFERED
+    assert [m.event for m in peer.handle(void, 10.6) if isinstance(m, Transition)] == ["not_chosen"]
+
+
+def test_a_refused_award_frees_the_other_offerers_before_the_next_round():
+    from swarmlink.collab_messages import HelpAck
     fsm = requester({2: reach_at(900.0), 3: reach_at(950.0)})
     req = one(fsm.handle(Forecast(((7, 130.0, 0),)), 10.0), HelpRequest)
     fsm.handle(HelpOffer(req.req_id, 2, 1, 7, 95.0, 5.0, 3.0, 10.1), 10.1)
     award = one(fsm.handle(HelpOffer(req.req_id, 3, 1, 7, 90.0, 5.0, 3.0, 10.1), 10.1), HelpAward)
-    assert award.helper == 3 and award.to == (3, 2)      # the helper first; 2 learns its offer is void at once
-    again = one(fsm.poll(10.1 + fsm.cfg.award_retry), HelpAward)
-    assert again.to == (3,)
+    out = fsm.handle(HelpAck(req.req_id, 3, 1, 7, award.epoch, False, 10.5), 10.5)
+    msgs = [m for m in out if isinstance(m, (HelpAward, HelpRequest))]
+    assert [type(m).__name__ for m in msgs] == ["HelpAward", "HelpRequest"] and msgs[0].to == (2,)
+    assert msgs[1].round == 2 and fsm.state is State.REQUESTING
 
 
 def test_the_bound_follows_activities_and_reach_slack():

@@ -384,7 +384,7 @@ def test_award_as_soon_as_every_live_peer_answered():
     assert fsm.handle(HelpDecline("other", 2, 1, 7, "busy"), 10.03) == []         # not this round: no answer
     out = fsm.handle(offer(req, 2, finish=92.0), 10.04)                          # the last live peer
     a = one(out, HelpAward)
-    assert a.helper == 2 and fsm.state is State.AWARDING and "all live peers answered" in one(out, Transition).note
+    assert a.helper == 2 and fsm.state is State.AWARDING and "every candidate answered" in one(out, Transition).note
 
 
 def test_peers_not_heard_within_peer_dead_after_are_not_waited_for():
