@@ -26,7 +26,9 @@
    agent hears every collaboration message (--all-subs). Sessions: one per agent (as separate vehicles), or one
    per process shared through SharedInboxes (as `swarm run` hosts its agents). procs 0: all N
    agents in one Python process (one GIL); procs P: agent 1 here, the helpers spread over P child
-   processes. 2 cores here, shared. cpu/round (procs 0): median CPU time the whole process spent
+   processes. hub "here": in that process; "GS": in another one that also records every sample
+   of the mission, as `swarm run` past 16 vehicles runs (agents in vehicle_agent.pool_process, the
+   ground station's hub and recorder in the parent). 2 cores here, shared. cpu/round (procs 0): median CPU time the whole process spent
    from request to acknowledgement, every thread included (Zenoh's, the claims and timers of the
    other agents meanwhile): what the round costs, whatever the machine's load. Above 50 agents
    only the requester subscribes to peers' claims (see bench_rounds).
@@ -337,14 +339,17 @@ def serve(endpoint: str, ids: list[int], rounds: int, window: float, addressed: 
 
 
 def bench_rounds(n_agents: int, rounds: int, window: float, addressed: bool, procs: int = 0,
-                 shared: bool = False) -> dict[str, float]:
+                 shared: bool = False, hub_endpoint: str = "") -> dict[str, float]:
     """procs 0: all agents in this process; else agent 1 here, the helpers split over `procs` child
     processes. addressed=False: every agent subscribes collab/** (offers reach everyone); True:
-    offers, declines and acks go to the requester's inbox, everyone else hears only broadcasts."""
+    what agents do (bus_keys.collab_agent). hub_endpoint: the hub is another process's (else here)."""
     from vehicle_agent.collab_fsm import Forecast
 
-    session, hubcfg = open_hub()
-    hub = Bus(session, name="hub")
+    if hub_endpoint:
+        hub, endpoint = Bus.open(BusConfig.client(hub_endpoint), name="probe"), hub_endpoint
+    else:
+        session, hubcfg = open_hub()
+        hub, endpoint = Bus(session, name="hub"), hubcfg.endpoint
     awards: dict[int, float] = {}
     acks: dict[int, float] = {}
     done = threading.Event()
@@ -364,9 +369,9 @@ def bench_rounds(n_agents: int, rounds: int, window: float, addressed: bool, pro
             part = helpers[k::procs]
             if part:
                 children.append(subprocess.Popen(
-                    [sys.executable, __file__, "--serve", f"{hubcfg.endpoint},{','.join(map(str, part))},"
+                    [sys.executable, __file__, "--serve", f"{endpoint},{','.join(map(str, part))},"
                      f"{rounds},{window},{int(addressed)},{int(helper_claims)},{int(shared)}"], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True))
-    g = Group(hubcfg.endpoint, [1] if procs else [1] + helpers, rounds, window, addressed,
+    g = Group(endpoint, [1] if procs else [1] + helpers, rounds, window, addressed,
               on_award=lambda t, now: awards.setdefault(t, now), on_ack=on_ack, helper_claims=helper_claims,
               shared=shared)
     to_award, to_ack, offers, asked = [], [], [], []
@@ -456,14 +461,15 @@ def main() -> int:
     ap.add_argument("--all-subs", action="store_true",
                     help="also run agents that subscribe to collab/** (every agent hears everything: N^2)")
     ap.add_argument("--json", action="store_true")
-    ap.add_argument("--one", help=argparse.SUPPRESS)     # internal: N,addressed,rounds,window,procs,shared -> JSON
+    ap.add_argument("--one", help=argparse.SUPPRESS)     # internal: N,addressed,rounds,window,procs,shared,hub -> JSON
     ap.add_argument("--serve", help=argparse.SUPPRESS)   # internal: endpoint,ids...,rounds,window,addressed,claims,shared
     a = ap.parse_args()
     os.environ.setdefault("BUS_BENCH_QUOTE", a.quote)     # children inherit it
     os.environ.setdefault("BUS_BENCH_LEFT", a.left)
     if a.one:
-        n, addressed, rounds, window, procs, shared = a.one.split(",")
-        print(json.dumps(bench_rounds(int(n), int(rounds), float(window), addressed == "1", int(procs), shared == "1")))
+        n, addressed, rounds, window, procs, shared, hub = a.one.split(",")
+        print(json.dumps(bench_rounds(int(n), int(rounds), float(window), addressed == "1", int(procs), shared == "1",
+                                      hub)))
         return 0
     if a.serve:
         parts = a.serve.split(",")
@@ -484,7 +490,9 @@ def main() -> int:
           "per agent, or one per process shared through SharedInboxes as swarm run does)")
     print(f"Agents spread over {AREA / 1000:g} km x {AREA / 1000:g} km (as missions/stress.toml), the target next to the "
           f"requester in the middle, due {a.left} s after the request; asked: the candidates it addressed")
-    print(f"{'subscriptions':<15}{'agents':>7}{'procs':>6}{'sessions':>9}{'rounds':>7}{'asked':>6}{'offers':>7}{'req->award p50':>16}"
+    print("hub: here = in the agents' process (procs 0) or agent 1's; GS = in another process that records every "
+          "sample of the mission (as swarm run past 16 vehicles hosts the agents: vehicle_agent.pool_process)")
+    print(f"{'subscriptions':<15}{'agents':>7}{'procs':>6}{'sessions':>9}{'hub':>5}{'rounds':>7}{'asked':>6}{'offers':>7}{'req->award p50':>16}"
           f"{'p99':>8}{'req->ack p50':>14}{'p99':>8}{'cpu/round':>11}   (ms)")
     res["rounds"] = []
     sizes = [int(x) for x in a.agents.split(",")]
@@ -492,21 +500,33 @@ def main() -> int:
     # a session per agent only up to 50: 250 sessions in one Python process (hundreds of Zenoh threads
     # on one GIL) take about the whole offer window per round here, which neither swarm run (shared
     # session) nor a real swarm (a CPU per vehicle) has
-    configs = [(True, n, 0, False) for n in sizes if n <= 50] + [(True, n, p, True) for n in sizes for p in procs]
+    configs = [(True, n, 0, False, False) for n in sizes if n <= 50] + \
+        [(True, n, p, True, False) for n in sizes for p in procs] + [(True, n, 0, True, True) for n in sizes]
     if a.all_subs:                        # every agent hears every collaboration message (N^2): for comparison
-        configs += [(False, n, 0, False) for n in sizes if n <= 50]
-    for addressed, n, p, shared in configs:
+        configs += [(False, n, 0, False, False) for n in sizes if n <= 50]
+    for addressed, n, p, shared, apart in configs:
         rounds = a.rounds if n <= 50 else max(10, a.rounds // 2)
+        hub, endpoint, recorded = None, "", [0]
+        if apart:        # as swarm run past 16 vehicles: the agents in one process, the hub and a recorder in another
+            session, hubcfg = open_hub()
+            hub, endpoint = Bus(session, name="gs"), hubcfg.endpoint
+            hub.tap(K.mission_all(MISSION), lambda k, data: recorded.__setitem__(0, recorded[0] + len(data)))
         # each configuration in a fresh process: a saturated one must not slow the next
-        out = subprocess.run([sys.executable, __file__, "--one", f"{n},{int(addressed)},{rounds},{a.window},{p},{int(shared)}"],
-                             capture_output=True, text=True, timeout=600)
+        try:
+            out = subprocess.run([sys.executable, __file__, "--one",
+                                  f"{n},{int(addressed)},{rounds},{a.window},{p},{int(shared)},{endpoint}"],
+                                 capture_output=True, text=True, timeout=600)
+        finally:
+            if hub is not None:
+                hub.close()
         try:
             r = json.loads(out.stdout.strip().splitlines()[-1])
         except (ValueError, IndexError):
             print(f"  {n} agents: the round benchmark failed: {out.stderr[-500:]}", file=sys.stderr)
             continue
         res["rounds"].append(r)
-        head = f"{'inbox' if addressed else 'collab/**':<15}{n:>7}{p:>6}{'shared' if shared else 'agent':>9}"
+        head = f"{'inbox' if addressed else 'collab/**':<15}{n:>7}{p:>6}{'shared' if shared else 'agent':>9}" \
+               f"{'GS' if apart else 'here':>5}"
         if r["failed"] and not r["rounds"]:
             print(f"{head}      0   no round completed", flush=True)
             continue
