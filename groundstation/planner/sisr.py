@@ -53,6 +53,11 @@ XPW, LATW, WBASE, LEGD, RDIST, RWARP = range(6)     # float rows (RDIST, RWARP: 
 PIDX, RIDX, OWN = range(3)                          # int rows: type x S + node before, type x S + slot
 
 
+def _pick(rng: random.Random, lo: int, hi: int) -> int:
+    """A uniform integer in [lo, hi] (random.randint's checks cost more than this whole draw)."""
+    return lo + int(rng.random() * (hi - lo + 1))
+
+
 @dataclass(frozen=True)
 class Result:
     routes: list[list[int]]
@@ -128,8 +133,9 @@ class RuinRecreate:
         self.rd, self.rw = F[RDIST], F[RWARP]
         self.pidx, self.ridx, self.own_ = I[PIDX], I[RIDX], I[OWN]
 
-    def _refresh(self, m: int) -> None:
-        """Recompute the slots of route m from its list (after any change to it)."""
+    def _refresh(self, m: int, joined: int = -2) -> None:
+        """Recompute the slots of route m from its list (after any change to it). `joined`: the
+        one target that joined it (-1: none, only removals), so the others' route entries stand."""
         seq = self.routes[m]
         n = self.n
         e = n + m
@@ -166,8 +172,12 @@ class RuinRecreate:
         legd = self.distflat[li]
         self.legd[s] = legd
         self.pidx[s] = prevs + tS
-        self.ridx[s] = s + tS
-        self.own_[s] = m
+        if joined == -2:
+            self.ridx[s] = s + tS
+            self.own_[s] = m
+        elif joined >= 0:
+            self.ridx[joined] = joined + tS
+            self.own_[joined] = m
         last = seq[-1]
         back = float(self.inst.ret_dist[last, m]) if self.returns else 0.0
         self.pidx[e] = tS + last
@@ -213,7 +223,7 @@ class RuinRecreate:
         """(route, position, cost) of the cheapest insertion of c, with SISR's blinks (each place
         skipped with probability BLINK)."""
         cost = self._price(c, lam)
-        o = self.rng.randrange(BLINKS)
+        o = int(self.rng.random() * BLINKS)
         cost[self.blink[o:o + self.S]] = np.inf
         k = int(cost.argmin())
         if not math.isfinite(cost[k]):                 # every place blinked: take the best anyway
@@ -246,7 +256,7 @@ class RuinRecreate:
             if cost >= limit:
                 return False
             self.routes[m].insert(q, c)
-            self._refresh(m)
+            self._refresh(m, c)
         return True
 
     # -- ruin ----------------------------------------------------------------------------------
@@ -261,7 +271,7 @@ class RuinRecreate:
         ls_max = min(L_MAX, sum(sizes) / max(1, len(sizes)))
         ks_max = 4.0 * C_BAR / (1.0 + ls_max) - 1.0
         ks = int(rng.uniform(1.0, ks_max + 1.0))
-        seed = rng.randrange(self.n)
+        seed = int(rng.random() * self.n)
         removed: list[int] = []
         ruined: set[int] = set()
         for c in [seed] + self.adj[seed]:
@@ -279,12 +289,12 @@ class RuinRecreate:
                 while rng.random() > 0.01 and ln + keep < len(r):   # SISR's split-string
                     keep += 1
                 span = ln + keep
-                lo = rng.randint(max(0, pos - span + 1), min(pos, len(r) - span))
-                k0 = rng.randint(1, span - keep - 1) if span - keep > 1 else 1
+                lo = _pick(rng, max(0, pos - span + 1), min(pos, len(r) - span))
+                k0 = _pick(rng, 1, span - keep - 1) if span - keep > 1 else 1
                 part = r[lo:lo + span]
                 out = part[:k0] + part[k0 + keep:]
             else:
-                lo = rng.randint(max(0, pos - ln + 1), min(pos, len(r) - ln))
+                lo = _pick(rng, max(0, pos - ln + 1), min(pos, len(r) - ln))
                 out = r[lo:lo + ln]
             gone = set(out)
             routes[m] = [x for x in r if x not in gone]
@@ -292,7 +302,7 @@ class RuinRecreate:
             ruined.add(m)
         self._unroute(removed)
         for m in ruined:
-            self._refresh(m)
+            self._refresh(m, -1)
         return removed, ruined
 
     def _empty_route(self, limit: float) -> bool:

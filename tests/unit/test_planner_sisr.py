@@ -78,3 +78,20 @@ def test_distance_plans_are_seeded_and_checked():
     assert 0 <= a.best_at <= a.iterations
     greedy = evaluate(build(sc), earliest_finish(build(sc)), with_paths=False)
     assert a.total_distance <= greedy.total_distance
+
+
+@pytest.mark.parametrize("end", ["loiter", "return"])
+def test_state_after_accepted_and_undone_steps_equals_a_fresh_load(end):
+    """Steps update the slot arrays in place (insertions touch only what changed, rejected or
+    given-up steps are undone by a copy): after many of each, the arrays are what loading the
+    same routes afresh computes."""
+    inst = build(make(30, 4, 5, end=end, stretch=1.3))
+    rr = sisr.RuinRecreate(inst, seed=3)
+    rr._start(earliest_finish(inst))
+    for it in range(400):
+        rr._step(temp=[5.0, 0.5, 0.0][it % 3] * rr.scale, it=it)
+    fresh = sisr.RuinRecreate(inst, seed=0)
+    fresh.load(rr.routes)
+    assert sorted(x for r in rr.routes for x in r) == list(range(inst.n))
+    assert (rr.I == fresh.I).all()
+    assert rr.F == pytest.approx(fresh.F, abs=1e-6)
