@@ -33,7 +33,7 @@ from typing import Iterable
 from swarmlink.collab_messages import (Claims, HelpAck, HelpAward, HelpDecline, HelpOffer, HelpRequest,
                                        TargetDone, TargetSkipped, Transition)
 from vehicle_agent.collab_types import (Config, Estimator, Forecast, InsertWork, Owned, Quote,  # noqa: F401
-                                        RemoveWork, Vec3, Watch as _Watch, WorkFinished, WorkInserted,
+                                        RemoveWork, Vec3, Watch as _Watch, WorkFinished, WorkInserted, choose,
                                         earliest_finish)
 
 
@@ -108,6 +108,7 @@ class CollabFSM:
         self._offers: dict[int, HelpOffer] = {}
         self._answered: set[int] = set()     # peers that offered or declined in this round
         self._busy: set[int] = set()         # ... of which declined only for being busy elsewhere
+        self._ruled_out: set[int] = set()    # declined this target for good (not busy): not asked again
         self._award: HelpAward | None = None
         self._offer: HelpOffer | None = None
         self._timer = 0.0        # when the state's timer fires
@@ -272,6 +273,8 @@ class CollabFSM:
     def _request(self, o: Owned, activities: int, rnd: int, now: float) -> None:
         self._n += 1
         self.requests += 1
+        if rnd == 1:
+            self._ruled_out = set()
         live = self.live_peers(now)
         to = self.candidates(o.position, activities, o.deadline, now, live)
         self._req = HelpRequest(req_id=f"{self.uav}.{self.boot}.{self._n}", requester=self.uav, target=o.target,
@@ -290,10 +293,9 @@ class CollabFSM:
 
     def candidates(self, position: Vec3, activities: int, deadline: float, now: float,
                    live: set[int] | None = None) -> set[int]:
-        """Live peers that might finish it by the deadline (earliest_finish; no reach sent: always)."""
+        """Whom a request asks now (collab_types.choose), leaving out who declined the target for good."""
         live = self.live_peers(now) if live is None else live
-        return {u for u in live if self._reach.get(u) is None or earliest_finish(
-            self._reach[u], position, activities, now - self._peers[u] + self.cfg.reach_slack) + now <= deadline}
+        return choose(live, self._peers, self._reach, position, activities, deadline, now, self.cfg, self._ruled_out)
 
     def _collect_offer(self, m: HelpOffer, now: float) -> None:
         if m.req_id != self._req.req_id or m.requester != self.uav:
@@ -305,8 +307,7 @@ class CollabFSM:
 
     def _collect_decline(self, m: HelpDecline, now: float) -> None:
         if m.req_id == self._req.req_id and m.requester == self.uav:
-            if m.reason == "busy":
-                self._busy.add(m.helper)
+            (self._busy if m.reason == "busy" else self._ruled_out).add(m.helper)
             self._heard_answer(m.helper, now)
 
     def _heard_answer(self, peer: int, now: float) -> None:

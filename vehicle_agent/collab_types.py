@@ -33,6 +33,8 @@ class Config:
                                   # work taken over from a peer is at risk only past its deadline
     reach_slack: float = 2.0      # s of flight added to a peer's reach (its claims' age, clock offsets): a
                                   # peer is asked only if it might finish by the deadline (CollabFSM.candidates)
+    max_asked: int = 8            # candidates a round asks at most, those that might finish first; the next
+                                  # round of a target asks the next ones (0: all)
     policy: str = "continue"      # with no help: continue (late) | skip (leave it, report)
     collaborate: bool = True      # False (--no-collab): never ask for help
 
@@ -126,3 +128,15 @@ def earliest_finish(reach: tuple, position: Vec3, activities: int, age: float) -
         (ass if activities & ASSESS else 0.0) + hand
     d = math.dist((x, y, z), position) - speed * max(0.0, age)
     return leg_time(max(0.0, d), speed, accel) + max(0.0, work)
+
+
+def choose(live: set[int], heard: dict[int, float], reach: dict[int, tuple | None], position: Vec3, activities: int,
+           deadline: float, now: float, cfg: Config, exclude: set[int] = frozenset()) -> set[int]:
+    """The peers a request asks (CollabFSM.candidates): live ones, not excluded, that might finish the
+    work by the deadline (earliest_finish from their reach, heard at heard[u]; no reach: always),
+    at most cfg.max_asked of them, those that might finish first."""
+    bound = {u: 0.0 if reach.get(u) is None else
+             earliest_finish(reach[u], position, activities, now - heard[u] + cfg.reach_slack)
+             for u in live if u not in exclude}
+    fit = sorted((b, u) for u, b in bound.items() if reach.get(u) is None or now + b <= deadline)
+    return {u for _, u in (fit[:cfg.max_asked] if cfg.max_asked > 0 else fit)}

@@ -84,6 +84,21 @@ def test_a_refused_award_frees_the_other_offerers_before_the_next_round():
     assert msgs[1].round == 2 and fsm.state is State.REQUESTING
 
 
+def test_a_round_asks_the_most_promising_candidates_and_the_next_round_the_next_ones():
+    fsm = requester({2: reach_at(700.0), 3: reach_at(800.0), 4: reach_at(900.0), 5: reach_at(950.0)},
+                    max_asked=2)
+    req = one(fsm.handle(Forecast(((7, 130.0, 0),)), 10.0), HelpRequest)
+    assert req.to == (4, 5)                                   # the nearest two
+    fsm.handle(HelpDecline(req.req_id, 4, 1, 7, "no_slack"), 10.1)
+    out = fsm.handle(HelpDecline(req.req_id, 5, 1, 7, "no_slack"), 10.1)
+    assert one(out, HelpRequest).to == (2, 3) and one(out, HelpRequest).round == 2
+
+
+def test_a_peer_without_reach_is_asked_even_past_the_deadline():
+    fsm = requester({2: None, 3: reach_at(900.0)}, now=150.0)
+    assert fsm.candidates(TARGET, ALL_ACTIVITIES, 100.0, 150.0) == {2}
+
+
 def test_the_bound_follows_activities_and_reach_slack():
     # 1150 m away: 95.8 s + 4 s of ramps + 25 s of work (all activities), 12 s (handle only)
     fsm = requester({2: reach_at(-150.0)}, now=10.0, reach_slack=0.0)
@@ -205,7 +220,7 @@ def test_reach_is_recorded_so_the_re_run_asks_the_same_peers(tmp_path):
     run(out)
     rec.close()
     r = check(path)
-    assert r.differences == [] and r.recorded == r.replayed >= 6, r.report()
+    assert r.differences == [] and r.recorded == r.replayed >= 5, r.report()
 
 
 def test_a_target_still_late_is_asked_again_with_a_bounded_back_off():

@@ -397,12 +397,18 @@ def test_peers_not_heard_within_peer_dead_after_are_not_waited_for():
 
 
 def test_every_live_peer_declining_starts_the_next_round_at_once():
-    fsm = requester(max_rounds=2)
+    fsm = requester(max_rounds=3)
     claims_from(fsm, 2, 3, now=9.0)
     req = one(at_risk(fsm), HelpRequest)
-    fsm.handle(HelpDecline(req.req_id, 2, 1, 7, "no_slack"), 10.01)
+    fsm.handle(HelpDecline(req.req_id, 2, 1, 7, "busy"), 10.01)           # may be free by the next round
     out = fsm.handle(HelpDecline(req.req_id, 3, 1, 7, "owned"), 10.02)
-    assert one(out, HelpRequest).round == 2 and one(out, Transition).event == "retry"
+    assert out == []                                                     # the busy one: the window runs out
+    out = fsm.poll(11.0)
+    again = one(out, HelpRequest)
+    assert again.round == 2 and again.to == (2,) and one(out, Transition).event == "retry"   # 3 declined for good
+    out = fsm.handle(HelpDecline(again.req_id, 2, 1, 7, "no_slack"), 11.01)
+    assert one(out, HelpRequest).to == () and [m.event for m in out if isinstance(m, Transition)] == \
+        ["retry", "continue_late"]                                        # nobody left to ask: the policy
 
 
 def test_no_known_peer_waits_out_the_window():
