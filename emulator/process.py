@@ -59,7 +59,8 @@ class EmulatorProcess:
             return self
         self.config.validate()
         self.proc = subprocess.Popen([self.python, "-m", "emulator.process"], stdin=subprocess.PIPE,
-                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, close_fds=True)
+                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, close_fds=True,
+                                     env=child_env())
         self._threads = [threading.Thread(target=self._read_stdout, name="emulator-out", daemon=True),
                          threading.Thread(target=self._read_stderr, name="emulator-err", daemon=True)]
         for t in self._threads:
@@ -179,6 +180,16 @@ class EmulatorProcess:
     def _why_gone(self) -> str:
         tail = [s for s in self._stderr_tail if s.strip()]
         return tail[-1] if tail else "no output"
+
+
+def child_env() -> dict:
+    """This environment, with the directory holding our packages first on the child's path (a run
+    started from anywhere, installed or not, finds the same code)."""
+    import os
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([root] + ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else []))
+    return env
 
 
 # ---- the child --------------------------------------------------------------------------------------

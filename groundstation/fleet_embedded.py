@@ -22,7 +22,7 @@ Every agent's MAVLink link is recorded too (link name "agent<uav>").
 
 The emulator runs in a child process (emulator.process.EmulatorProcess: its own interpreter, so the
 vehicles' telemetry and mission answers no longer wait for this process's GIL) past PROCESS_ABOVE
-vehicles, or always with `emulator="process"`; `emulator="thread"` keeps it in this process
+(0: always) vehicles, or with `emulator="process"`; `emulator="thread"` keeps it in this process
 (emulator.Emulator, as tests that look at its ground truth want). Its frames are recorded by the
 ground-station side of each link, as a real vehicle's would be.
 
@@ -45,7 +45,10 @@ from swarmlink.mavlink.transport import Connection
 
 log = logging.getLogger("groundstation.fleet")
 POOL_ABOVE = 16
-PROCESS_ABOVE = 16          # more vehicles than this: the emulator gets its own process ("auto")
+# more vehicles than this: the emulator gets its own process ("auto"). Every size: the 5-UAV demo at
+# x20 on a loaded machine (load 4-5) had 4-6 late targets with the emulator in this process, 0-1
+# with it in a child; at 250 vehicles its telemetry made each mission round trip wait for the GIL
+PROCESS_ABOVE = 0
 EMULATOR_MODES = ("auto", "process", "thread")
 
 

@@ -56,7 +56,7 @@ class AgentProcess:
         self._frames_r = os.fdopen(fr, "rb")
         self.proc = subprocess.Popen([python, "-m", "vehicle_agent.pool_process", str(self._frames_w)],
                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                     pass_fds=(self._frames_w,))
+                                     pass_fds=(self._frames_w,), env=child_env())
         os.close(self._frames_w)
         self._threads = [threading.Thread(target=fn, name=f"agents-{n}", daemon=True)
                          for n, fn in (("out", self._read_stdout), ("err", self._read_stderr),
@@ -161,6 +161,16 @@ class AgentProcess:
     def _why_gone(self) -> str:
         tail = [s for s in self._stderr_tail if s.strip()]
         return tail[-1] if tail else "no output"
+
+
+def child_env() -> dict:
+    """This environment, with the directory holding our packages first on the child's path (a run
+    started from anywhere, installed or not, finds the same code)."""
+    import os
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([root] + ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else []))
+    return env
 
 
 # ---- the child --------------------------------------------------------------------------------------

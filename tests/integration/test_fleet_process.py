@@ -37,3 +37,14 @@ def test_child_processes_run_completes_a_lost_vehicles_targets(tmp_path, monkeyp
     for u in (1, 2, 3):
         assert {f"/mavlink/uav{u}/rx", f"/mavlink/uav{u}/tx", f"/mavlink/agent{u}/rx"} <= topics
     assert info.agent_errors == 0
+
+
+def test_the_in_process_emulator_and_agents_still_fly_a_run(tmp_path):
+    from scenario_files import toml
+    s = sc.loads(toml("thread-it", uavs={1: (0, 0, 30), 2: (200, 0, 30)},
+                      targets={1: ((40, 0, 30), 150.0), 2: ((200, 40, 30), 150.0)}), "thread.toml")
+    info = RunInfo()
+    r = fly(s, speed=20, record=str(tmp_path / "t.mcap"), live_file=False, plan_iterations=2000, info=info,
+            emulator="thread", agent_mode="thread")
+    assert r["targets_completed"] == 2 and r["late_targets"] == 0, r
+    assert info.agent_errors == 0
