@@ -219,9 +219,11 @@ class Emulation:
             return
         pk = v.packer
         fr = self._frames[i]
+        # frames packed earlier (a REQUEST_MESSAGE's one-shot) go before the messages packed now:
+        # with signing, a frame sent after one with a later timestamp is a replay to the receiver
+        fr.extend(m for m in out if isinstance(m, (bytes, bytearray)))
         for m in out:
             if isinstance(m, (bytes, bytearray)):
-                fr.append(m)
                 continue
             try:
                 fr.append(pk.msg(m))

@@ -37,3 +37,18 @@ def test_streams_slow_down_fourfold_while_a_mission_is_received():
     after = _rate(h, "GLOBAL_POSITION_INT", 12.0, 16.0), _rate(h, "HEARTBEAT", 12.0, 16.0)
     assert abs(during[0] - 1.25) < 0.35 and abs(after[0] - 5.0) < 0.3, (during, after)
     assert abs(during[1] - 1.0) < 0.3 and abs(after[1] - 1.0) < 0.3, (during, after)
+
+
+def test_a_requested_message_and_its_ack_reach_a_signed_receiver_in_timestamp_order():
+    from swarmlink.signing import new_key, protect
+    key = new_key()
+    h = Harness(EmulatorConfig(vehicles=grid(1), signing_key=key))
+    protect(h.gcs, key)
+    rx = M.MAVLink(None)
+    guard = protect(rx, key)
+    h.run(0.5)
+    h.send(0, M.MAVLink_command_long_message(1, 1, M.MAV_CMD_REQUEST_MESSAGE, 0, M.MAVLINK_MSG_ID_HEARTBEAT,
+                                             0, 0, 0, 0, 0, 0))
+    h.run(0.5)
+    got = [m for data in h.raw for m in rx.parse_buffer(data) or []]
+    assert any(m.get_type() == "COMMAND_ACK" for m in got) and guard.rejected == 0
