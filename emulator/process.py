@@ -206,6 +206,8 @@ def main() -> int:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     logging.basicConfig(level=logging.INFO, stream=sys.stderr, format="%(levelname)s %(name)s: %(message)s")
     line = sys.stdin.buffer.readline()
+    if not line.strip() or line.strip() == b"quit":
+        return 0                                   # stopped (or gone) before configuring us
     try:
         config, speed = pickle.loads(base64.b64decode(line))
         emu = Emulator(config.validate(), clock=RealClock(speed))

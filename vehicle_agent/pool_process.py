@@ -234,9 +234,13 @@ def main() -> int:
     from vehicle_agent.pool import AgentPool, SharedInboxes
 
     line = sys.stdin.buffer.readline()
-    if not line:
-        return 0                                   # the parent went away before configuring us
-    setup = pickle.loads(base64.b64decode(line))
+    if not line.strip() or line.strip() == b"quit":
+        return 0                                   # stopped (or gone) before configuring us
+    try:
+        setup = pickle.loads(base64.b64decode(line))
+    except (ValueError, pickle.UnpicklingError, EOFError) as e:
+        _say({"error": f"bad setup line: {e}"})
+        return 1
     frames = _Frames(fd) if setup["record"] else None
     agents: dict = {}
     session = shared = pool = watch = None
