@@ -110,7 +110,7 @@ def _ruin_recreate(inst: Instance, ann, start: list[list[int]], limit: float, ma
                     iterations=sum(its), best_at=best_at, status="heuristic" if pol.key[0] == 0 else "late", **kw)
 
 
-WARM, POLISH = 0.1, 0.05
+WARM, POLISH = 0.02, 0.02   # measured: at 200 and 1000 targets neither phase improves on SISR's plans
 
 
 def ann_key(ann, routes: list[list[int]]) -> tuple:
