@@ -86,8 +86,9 @@ class RuinRecreate:
         self.ready = inst.ready.astype(float)
         self.returns = bool(inst.returns)
         # per target c, gathered by slot: leg node -> c (by PIDX), leg c -> slot (by slot / RIDX)
-        self.Ad = np.tile(inst.dist.T, (1, types))                                   # (N, types x S)
-        self.Af = np.ascontiguousarray(inst.fly.transpose(2, 0, 1)).reshape(n, types * S)
+        # (N, 2, types x S): flight time, then distance, node -> c (one gather prices both)
+        self.AA = np.stack([inst.fly.transpose(2, 0, 1).reshape(n, types * S),
+                            np.tile(inst.dist.T, (1, types))], axis=1)
         self.Bd = np.zeros((n, S))
         self.Bd[:, :n] = inst.dist[:n, :]
         if self.returns:
@@ -201,8 +202,7 @@ class RuinRecreate:
     def _price(self, c: int, lam: float) -> np.ndarray:
         """Cost of inserting c at every slot: distance added + lam x warp added (inf: no place)."""
         dlc = self.dl[c]
-        pidx = self.pidx
-        ec = self.Af[c].take(pidx)
+        ec, cost = self.AA[c].take(self.pidx, axis=1)
         ec += self.xpw                                 # end at c
         ej = np.minimum(ec, dlc)
         ej += self.Bf[c].take(self.ridx)
@@ -213,7 +213,6 @@ class RuinRecreate:
         ec += ej
         ec += self.wbase
         ec *= lam
-        cost = self.Ad[c].take(pidx)
         cost += self.Bd[c]
         cost -= self.legd
         cost += ec
