@@ -34,7 +34,7 @@
    only the requester subscribes to peers' claims (see bench_rounds).
 
 Usage: .venv/bin/python bench/bus.py [--seconds 5] [--rounds 30] [--agents 5,50,250] [--window 1.0]
-                                     [--procs 0,4] [--quote agent|fixed] [--left 120|inf] [--all-subs]
+                                     [--procs 0,4] [--quote agent|fixed] [--left 120|inf] [--max-asked N] [--all-subs]
 """
 from __future__ import annotations
 
@@ -207,7 +207,8 @@ class Group:
         from swarmlink.record_fsm import tap
         from vehicle_agent.collab_fsm import CollabFSM, Config, InsertWork, Owned, RemoveWork, Transition, WorkInserted
 
-        cfg = Config(offer_window=window)
+        cfg = Config(offer_window=window, **({"max_asked": int(os.environ["BUS_BENCH_ASKED"])}
+                                             if os.environ.get("BUS_BENCH_ASKED") else {}))
         self.ids, self.stop = ids, threading.Event()
         self.shared = None
         if shared:
@@ -458,6 +459,8 @@ def main() -> int:
                     help="helpers' estimator: the agent's predict.quote, or a fixed answer (no flight model)")
     ap.add_argument("--left", default="120",
                     help="s from the request to the target's deadline; 'inf': no deadline, every peer is asked")
+    ap.add_argument("--max-asked", type=int, default=None,
+                    help="the FSM's max_asked (candidates a round asks at most; 0: all; default: the Config's)")
     ap.add_argument("--all-subs", action="store_true",
                     help="also run agents that subscribe to collab/** (every agent hears everything: N^2)")
     ap.add_argument("--json", action="store_true")
@@ -466,6 +469,8 @@ def main() -> int:
     a = ap.parse_args()
     os.environ.setdefault("BUS_BENCH_QUOTE", a.quote)     # children inherit it
     os.environ.setdefault("BUS_BENCH_LEFT", a.left)
+    if a.max_asked is not None:
+        os.environ.setdefault("BUS_BENCH_ASKED", str(a.max_asked))
     if a.one:
         n, addressed, rounds, window, procs, shared, hub = a.one.split(",")
         print(json.dumps(bench_rounds(int(n), int(rounds), float(window), addressed == "1", int(procs), shared == "1",
