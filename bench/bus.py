@@ -237,7 +237,7 @@ def bench_rounds(n_agents: int, rounds: int, window: float, addressed: bool, pro
             to_ack.append(acks[t] - t0)
             to_award.append(awards.get(t, acks[t]) - t0)
     return {"agents": n_agents, "addressed": addressed, "procs": procs, "rounds": len(to_ack), "failed": failed,
-            "offers": statistics.mean(offers or [0]), "asked": statistics.mean(asked or [0]), "award_p50": pct(to_award, 50), "award_p99": pct(to_award, 99),
+            "offers": statistics.mean(offers or [0]), "asked": statistics.mean(asked or [0]), "award_p50": pct(to_award, 50), "award_p90": pct(to_award, 90), "award_p99": pct(to_award, 99),
             "ack_p50": pct(to_ack, 50), "ack_p99": pct(to_ack, 99), "window": window,
             "cpu": statistics.median(cpu) if cpu and not procs else float("nan")}
 
@@ -296,7 +296,7 @@ def main() -> int:
     print("hub: here = in the agents' process (procs 0) or agent 1's; GS = in another process that records every "
           "sample of the mission (as swarm run past 16 vehicles hosts the agents: vehicle_agent.pool_process)")
     print(f"{'subscriptions':<15}{'agents':>7}{'procs':>6}{'sessions':>9}{'hub':>5}{'rounds':>7}{'asked':>6}{'offers':>7}{'req->award p50':>16}"
-          f"{'p99':>8}{'req->ack p50':>14}{'p99':>8}{'cpu/round':>11}   (ms)")
+          f"{'p90':>7}{'p99':>8}{'req->ack p50':>14}{'p99':>8}{'cpu/round':>11}   (ms)")
     res["rounds"] = []
     sizes = [int(x) for x in a.agents.split(",")]
     procs = [int(x) for x in a.procs.split(",")]
@@ -334,7 +334,7 @@ def main() -> int:
             print(f"{head}      0   no round completed", flush=True)
             continue
         print(f"{head}{str(r['rounds']) + '/' + str(r['rounds'] + r['failed']):>7}{r['asked']:>6.0f}{r['offers']:>7.0f}"
-              f"{1e3 * r['award_p50']:>16.2f}{1e3 * r['award_p99']:>8.2f}"
+              f"{1e3 * r['award_p50']:>16.2f}{1e3 * r['award_p90']:>7.2f}{1e3 * r['award_p99']:>8.2f}"
               f"{1e3 * r['ack_p50']:>14.2f}{1e3 * r['ack_p99']:>8.2f}{1e3 * r.get('cpu', float('nan')):>11.1f}", flush=True)
     if a.json:
         print(json.dumps(res))
