@@ -12,9 +12,9 @@ the search may visit late plans, paying lam per second of "time warp" (travellin
 a missed deadline) as HGS does, with lam adapted so that about half the visited plans are on
 time; only on-time plans are kept as the best. Every insertion place is a slot: target j (insert
 before j) or N+m (append to route m). Per slot (rows of two arrays, so a step is undone by one
-copy): the node before it, the end time there plus the route's work time, L_j (the latest end at
-j that adds no warp at j or after, L_j = min(deadline_j, L_next - leg)), the warp before the slot
-minus the route's warp, and the leg it splits. A suffix entered with end e warps max(0, e - L_j)
+copy): the node before it, the end time there (a leg's time includes the work at its end),
+L_j (the latest end at j that adds no warp at j or after, L_j = min(deadline_j, L_next - leg)),
+the warp before the slot minus the route's warp, and the leg it splits. A suffix entered with end e warps max(0, e - L_j)
 in total, so every place of a target is priced at once with a dozen vector operations, and a plan
 without warp is a plan that meets every deadline.
 The search's figures are internal: the caller re-scores the result with `evaluator.evaluate`.
@@ -49,7 +49,7 @@ WINNERS = 0.0          # if > 0: every such share of the budget the worst lane r
 BLINKS = 1 << 16       # pre-drawn blink flags; each pricing reads a slice at a random offset
 
 # rows of the per-slot state arrays
-XPW, LATW, WBASE, LEGD, RDIST, RWARP = range(6)     # float rows (RDIST, RWARP: slots N.. only)
+XP, LAT, WBASE, LEGD, RDIST, RWARP = range(6)     # float rows (RDIST, RWARP: slots N.. only)
 PIDX, RIDX, OWN = range(3)                          # int rows: type x S + node before, type x S + slot
 
 
@@ -85,18 +85,25 @@ class RuinRecreate:
         self.work = inst.work.astype(float)
         self.ready = inst.ready.astype(float)
         self.returns = bool(inst.returns)
+        # a leg's time below is its flight time plus the work at its end (the type's, which
+        # every UAV of the type shares), so a route's end times are one cumulative sum
+        wt = np.zeros(types)
+        wt[self.utype] = self.work
+        if not np.allclose(wt[self.utype], self.work):
+            raise ValueError("UAVs of one type with different work times")
+        flyw = inst.fly + wt[:, None, None]
         # per target c, gathered by slot: leg node -> c (by PIDX), leg c -> slot (by slot / RIDX)
-        # (N, 2, types x S): flight time, then distance, node -> c (one gather prices both)
-        self.AA = np.stack([inst.fly.transpose(2, 0, 1).reshape(n, types * S),
+        # (N, 2, types x S): leg time, then distance, node -> c (one gather prices both)
+        self.AA = np.stack([flyw.transpose(2, 0, 1).reshape(n, types * S),
                             np.tile(inst.dist.T, (1, types))], axis=1)
         self.Bd = np.zeros((n, S))
         self.Bd[:, :n] = inst.dist[:n, :]
         if self.returns:
             self.Bd[:, n:] = inst.ret_dist
         Bf = np.zeros((n, types, S))
-        Bf[:, :, :n] = inst.fly[:, :n, :].transpose(1, 0, 2)
+        Bf[:, :, :n] = flyw[:, :n, :].transpose(1, 0, 2)
         self.Bf = Bf.reshape(n, types * S)
-        self.flyflat = [np.ascontiguousarray(inst.fly[t]).ravel() for t in range(types)]
+        self.flyflat = [np.ascontiguousarray(flyw[t]).ravel() for t in range(types)]
         self.distflat = np.ascontiguousarray(inst.dist).ravel()
         d = inst.dist[:n, :n] + inst.dist[:n, :n].T
         np.fill_diagonal(d, np.inf)
@@ -130,7 +137,7 @@ class RuinRecreate:
     def _views(self) -> None:
         """Row views of the slot arrays (1-D fancy writes are several times faster than 2-D)."""
         F, I = self.F, self.I
-        self.xpw, self.latw, self.wbase, self.legd = F[XPW], F[LATW], F[WBASE], F[LEGD]
+        self.xp, self.lat, self.wbase, self.legd = F[XP], F[LAT], F[WBASE], F[LEGD]
         self.rd, self.rw = F[RDIST], F[RWARP]
         self.pidx, self.ridx, self.own_ = I[PIDX], I[RIDX], I[OWN]
 
@@ -140,11 +147,11 @@ class RuinRecreate:
         seq = self.routes[m]
         n = self.n
         e = n + m
-        t, W, r0 = int(self.utype[m]), float(self.work[m]), float(self.ready[m])
+        t, r0 = int(self.utype[m]), float(self.ready[m])
         tS = t * self.S
         if not seq:
             self.pidx[e] = tS + e
-            self.xpw[e], self.legd[e], self.rd[e], self.rw[e] = r0 + W, 0.0, 0.0, 0.0
+            self.xp[e], self.legd[e], self.rd[e], self.rw[e] = r0, 0.0, 0.0, 0.0
             return
         L = len(seq)
         nodes = np.array([e] + seq)
@@ -152,8 +159,7 @@ class RuinRecreate:
         li = prevs * n
         li += s
         leg = self.flyflat[t][li]
-        c = leg + W
-        np.add.accumulate(c, out=c)                    # ends without waiting or warp
+        c = np.add.accumulate(leg)                     # ends without waiting or warp
         cL = float(c[-1])
         zb = self.zbuf[:L + 1]
         zb[0] = r0
@@ -161,13 +167,12 @@ class RuinRecreate:
         tmp = self.fbuf[:L]
         np.minimum.accumulate(zb[:0:-1], out=tmp[::-1])
         tmp += c
-        tmp -= W
-        self.latw[s] = tmp                             # L_j - W
+        self.lat[s] = tmp                              # L_j
         np.minimum.accumulate(zb, out=zb)              # y_k = min(ready, dl_i - c_i, i <= k)
         yprev = zb[:-1]                                # the warp at k is y_{k-1} - y_k
         c -= leg
         c += yprev
-        self.xpw[s] = c                                # end at the node before + W
+        self.xp[s] = c                                 # end at the node before
         zL = float(zb[-1])
         self.wbase[s] = zL - yprev                     # warp before minus the route's warp
         legd = self.distflat[li]
@@ -182,7 +187,7 @@ class RuinRecreate:
         last = seq[-1]
         back = float(self.inst.ret_dist[last, m]) if self.returns else 0.0
         self.pidx[e] = tS + last
-        self.xpw[e] = zL + cL + W
+        self.xp[e] = zL + cL
         self.legd[e] = back
         self.rd[e] = float(np.add.reduce(legd)) + back
         self.rw[e] = r0 - zL
@@ -193,7 +198,7 @@ class RuinRecreate:
         I[OWN, :n], F[WBASE, :n] = -1, np.inf
         I[OWN, n:] = np.arange(self.M)
         I[RIDX, n:] = 0
-        F[LATW, n:], F[WBASE, n:] = np.inf, 0.0
+        F[LAT, n:], F[WBASE, n:] = np.inf, 0.0
         for m in range(self.M):
             self._refresh(m)
         self.Fs, self.Is = F.copy(), I.copy()
@@ -203,10 +208,10 @@ class RuinRecreate:
         """Cost of inserting c at every slot: distance added + lam x warp added (inf: no place)."""
         dlc = self.dl[c]
         ec, cost = self.AA[c].take(self.pidx, axis=1)
-        ec += self.xpw                                 # end at c
+        ec += self.xp                                  # end at c
         ej = np.minimum(ec, dlc)
         ej += self.Bf[c].take(self.ridx)
-        ej -= self.latw                                # warp added after c
+        ej -= self.lat                                 # warp added after c
         np.maximum(ej, 0.0, out=ej)
         ec -= dlc                                      # warp at c
         np.maximum(ec, 0.0, out=ec)
