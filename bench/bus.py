@@ -295,7 +295,7 @@ def main() -> int:
           f"requester in the middle, due {a.left} s after the request; asked: the candidates it addressed")
     print("hub: here = in the agents' process (procs 0) or agent 1's; GS = in another process that records every "
           "sample of the mission (as swarm run past 16 vehicles hosts the agents: vehicle_agent.pool_process)")
-    print(f"{'subscriptions':<15}{'agents':>7}{'procs':>6}{'sessions':>9}{'hub':>5}{'rounds':>7}{'asked':>6}{'offers':>7}{'req->award p50':>16}"
+    print(f"{'subscriptions':<15}{'agents':>7}{'procs':>6}{'sessions':>9}{'hub':>5}{'rounds':>8}{'asked':>6}{'offers':>7}{'req->award p50':>16}"
           f"{'p90':>7}{'p99':>8}{'req->ack p50':>14}{'p99':>8}{'cpu/round':>11}   (ms)")
     res["rounds"] = []
     sizes = [int(x) for x in a.agents.split(",")]
@@ -333,7 +333,7 @@ def main() -> int:
         if r["failed"] and not r["rounds"]:
             print(f"{head}      0   no round completed", flush=True)
             continue
-        print(f"{head}{str(r['rounds']) + '/' + str(r['rounds'] + r['failed']):>7}{r['asked']:>6.0f}{r['offers']:>7.0f}"
+        print(f"{head}{str(r['rounds']) + '/' + str(r['rounds'] + r['failed']):>8}{r['asked']:>6.0f}{r['offers']:>7.0f}"
               f"{1e3 * r['award_p50']:>16.2f}{1e3 * r['award_p90']:>7.2f}{1e3 * r['award_p99']:>8.2f}"
               f"{1e3 * r['ack_p50']:>14.2f}{1e3 * r['ack_p99']:>8.2f}{1e3 * r.get('cpu', float('nan')):>11.1f}", flush=True)
     if a.json:
