@@ -180,6 +180,11 @@ def main() -> None:
             ratio = f"{q.total_distance / ref:9.4f}" if ref else f"{'-':>9}"
             print(f"{sc.mission.name:>10} {name:>8} {budget:6.1f} {str(q.feasible):>8} {q.total_distance:11.1f} "
                   f"{ratio} {q.makespan:9.1f} {rt_s:8.2f}")
+        ours = [q for name, q, _ in rows if name.startswith("sa/")]
+        if ref and ours:       # the target: every seed within 2% of PyVRP, every deadline met
+            worst = max(q.total_distance for q in ours) / ref
+            print(f"{sc.mission.name:>10} {'worst sa':>8} ratio {worst:.4f}, all feasible: "
+                  f"{all(q.feasible for q in ours)}, within 2%: {worst <= 1.02}")
         sys.stdout.flush()
     print()
     print("# milp vs brute force (objective time, hard deadlines), tiny instances")
