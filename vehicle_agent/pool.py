@@ -29,7 +29,7 @@ from collections import deque
 from typing import TYPE_CHECKING, Any
 
 from swarmlink import bus_messages
-from swarmlink.bus import Bus
+from swarmlink.bus import Bus, Inbox
 from swarmlink.bus_messages import DecodeError
 
 if TYPE_CHECKING:
@@ -269,10 +269,10 @@ class SharedBus(Bus):
         self.on_mail = None                            # fn(bus) after a message reached one of its inboxes
 
     def inbox(self, key_expr: str, types: tuple[type, ...] | None = None,
-              maxsize: int = 10000) -> tuple["queue.Queue[tuple[str, Any]]", _Reg]:
+              maxsize: int = 10000) -> tuple[Inbox, _Reg]:
         if self._closed:
             raise RuntimeError("bus is closed")
-        q: queue.Queue = queue.Queue(maxsize)
+        q = Inbox(maxsize)                             # SimpleQueue-based: every peer's claims pass here
         reg = self._shared.register(key_expr, types, q, self)
         self._regs.append(reg)
         return q, reg
