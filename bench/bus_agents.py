@@ -94,6 +94,7 @@ class Group:
         from swarmlink.collab_messages import COLLAB_TYPES, HelpAward, HelpRequest, publish, topics
         from swarmlink.record_fsm import tap
         from vehicle_agent.collab_fsm import CollabFSM, Config, InsertWork, Owned, RemoveWork, Transition, WorkInserted
+        from vehicle_agent.quiet_gc import settle
 
         cfg = Config(offer_window=window, **({"max_asked": int(os.environ["BUS_BENCH_ASKED"])}
                                              if os.environ.get("BUS_BENCH_ASKED") else {}))
@@ -190,6 +191,7 @@ class Group:
                     with self.locks[u]:
                         self.taps[u].flush_due()
 
+        settle()               # as vehicle_agent.pool_process does once its agents are built
         self.threads = [threading.Thread(target=f, daemon=True) for f in (claimer, worker, poller)]
         for t in self.threads:
             t.start()

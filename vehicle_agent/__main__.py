@@ -39,6 +39,7 @@ def main(argv: list[str] | None = None) -> int:
     from swarmlink.bus_config import BusConfig, BusConfigError
     from swarmlink.mavlink.transport import TransportError
     from vehicle_agent.agent import COMPID, VehicleAgent
+    from vehicle_agent.quiet_gc import settle
 
     try:
         if a.scenario is None and not a.mission:
@@ -68,6 +69,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     done = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: done.set())
+    settle()                                       # set-up is over: full GC passes stay out of the rounds
     agent.start()
     try:
         done.wait()

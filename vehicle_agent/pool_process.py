@@ -231,6 +231,7 @@ def main() -> int:
     from swarmlink.bus_config import BusConfig, BusConfigError, open_session
     from vehicle_agent.agent import VehicleAgent
     from vehicle_agent.collab_fsm import Config
+    from vehicle_agent.quiet_gc import settle
     from vehicle_agent.pool import AgentPool, SharedInboxes
 
     line = sys.stdin.buffer.readline()
@@ -284,6 +285,7 @@ def main() -> int:
             if pool is None and plan_seen.is_set():
                 # agents that wait for the plan do nothing before it but hear their autopilot's
                 # telemetry: not stepped (so not yet a peer of it), they cost nothing during the uploads
+                settle()                       # set-up is over: full GC passes stay out of the rounds
                 pool = AgentPool(list(agents.values())).start()
             if cmd and cmd[0] == "stop" and len(cmd) == 2 and cmd[1].isdigit():
                 a = agents.pop(int(cmd[1]), None)
