@@ -40,6 +40,7 @@ from swarmlink.record_summary import RunTally
 log = logging.getLogger("groundstation.fleet")
 AUTO, GUIDED = MODE["AUTO"], MODE["GUIDED"]
 PLAN_REPEAT = 3.0          # wall s between re-publications of the plan while some agent is not heard yet
+RECORD_GRACE = 0.3         # wall s the recording stays open after the last target: the agents' last samples
 
 
 class FleetError(Exception):
@@ -291,6 +292,11 @@ class Fleet(MissionEdits):
                 self.take_off()
             self.start()
             self.monitor()
+            if self.recorder is not None and self.bus is not None:
+                # the agent that finished the last target publishes its FSM inputs after its transition
+                # (one step later): without this the recording closed in between, and `replay --check`
+                # saw a decision without its input
+                time.sleep(RECORD_GRACE)
         finally:
             self.state = "finished"
             self._last_status = -1e9

@@ -6,15 +6,14 @@ publish (swarmlink.collab_messages) and mission actions (InsertWork, RemoveWork)
 MAVLink or threads; like h11's _state.py every (state, event) pair it accepts is a row of
 TRANSITIONS below, and any other pair raises CollabProtocolError.
 
-Requester: on a Forecast whose predicted end of an owned target passes its deadline, ask for the
-remaining activities (REQUESTING) only the candidates (paper: SetC_k; `candidates`: live peers whose
-straight flight from where their claims put them could still make the deadline; none: the policy
-at once), until every candidate answered (offer or decline) or `offer_window`; award the best
-(AWARDING), resending until the helper answers; accepted -> drop the work, watch the helper until it
-is done; refused or silent -> take it back, a new round, up to `max_rounds`, then the policy
-(continue late, asking again after `retry_after`, each time `retry_backoff` x longer up to
-`retry_max`; or skip and report). Helper: offer only when the estimator (flight model + own
-deadlines) says the work fits its slack (OFFERED), else decline at once (also when busy elsewhere);
+Requester: on a Forecast whose predicted end of an owned target passes its deadline, ask the
+candidates (paper: SetC_k; live peers whose straight flight could still make the deadline) for the
+remaining activities (REQUESTING) until every one answered or `offer_window`; award the best
+(AWARDING), resending until the helper answers; accepted -> drop the work, watch the helper until
+done; refused or silent -> take it back; a new round up to `max_rounds` (or while a candidate not
+asked yet appears), then the policy (continue late, asking again after `retry_after`, each time
+`retry_backoff` x longer up to `retry_max`; or skip and report). Helper: offer only when the estimator
+(flight model + own deadlines) says the work fits its slack (OFFERED), else decline at once;
 awarded: insert the work into its mission (ACCEPTING), acknowledge once the mission holds it.
 
 Exactly once rests on ownership epochs: each change of owner bumps the target's epoch (kept in the
@@ -109,6 +108,7 @@ class CollabFSM:
         self._answered: set[int] = set()     # peers that offered or declined in this round
         self._busy: set[int] = set()         # ... of which declined only for being busy elsewhere
         self._ruled_out: set[int] = set()    # declined this target for good (not busy): not asked again
+        self._asked_peers: set[int] = set()  # asked in any round of this target
         self._award: HelpAward | None = None
         self._offer: HelpOffer | None = None
         self._timer = 0.0        # when the state's timer fires
@@ -208,8 +208,7 @@ class CollabFSM:
             if frm == self.uav and t not in self._watch and t not in self.owned and t not in self.closed:
                 self._watch[t] = _Watch(c.uav, e, Owned(t, e, (x, y, z), dl, act), now)   # (again, after a restart)
         for helper, t, e, frm, act, x, y, z, dl in c.relayed:
-            # work we gave a helper this peer no longer hears: if a restart made us forget it, watch it
-            # now (never confirmed by a relay: only the helper's own claims keep it away from us)
+            # work given to a helper this peer no longer hears, forgotten in a restart: watch it (its claims settle it)
             if frm == self.uav and helper != self.uav and t not in self._watch and t not in self.owned \
                     and t not in self.closed:
                 self._watch[t] = _Watch(helper, e, Owned(t, e, (x, y, z), dl, act), now)
@@ -274,9 +273,10 @@ class CollabFSM:
         self._n += 1
         self.requests += 1
         if rnd == 1:
-            self._ruled_out = set()
+            self._ruled_out, self._asked_peers = set(), set()
         live = self.live_peers(now)
         to = self.candidates(o.position, activities, o.deadline, now, live)
+        self._asked_peers |= to
         self._req = HelpRequest(req_id=f"{self.uav}.{self.boot}.{self._n}", requester=self.uav, target=o.target,
                                 activities=activities, position=o.position, deadline=o.deadline, epoch=o.epoch,
                                 round=rnd, time=now, to=tuple(sorted(to)))
@@ -287,9 +287,9 @@ class CollabFSM:
                    f"{f', margin {-self.cfg.risk_margin:g}' if self.cfg.risk_margin else ''}"
                    f"{f', asks {len(to)} of {len(live)} peers' if live else ''}")
         self._out.append(self._req)
-        if live and not to:                      # nobody could make it: no round to wait for
+        if live and live <= self._ruled_out:     # every live peer declined it for good: no round to wait
             self._req = replace(self._req, round=self.cfg.max_rounds)
-            self._next_round(now, "no_candidate")
+            self._next_round(now, "declined")
 
     def candidates(self, position: Vec3, activities: int, deadline: float, now: float,
                    live: set[int] | None = None) -> set[int]:
@@ -332,7 +332,7 @@ class CollabFSM:
             self._goto(N, "gone", now, r.target, r.req_id)
             return
         if not self._offers:
-            self._next_round(now, "no_offer")
+            self._next_round(now, "no_offer" if r.to else "no_candidate")
             return
         best = min(self._offers.values(), key=lambda m: (m.finish, m.detour, m.helper))
         self._award = HelpAward(req_id=r.req_id, requester=self.uav, helper=best.helper, target=r.target,
@@ -390,7 +390,8 @@ class CollabFSM:
     def _next_round(self, now: float, why: str) -> None:
         r = self._req
         o = self.owned.get(r.target)
-        if o is not None and r.round < self.cfg.max_rounds:
+        if o is not None and (r.round < self.cfg.max_rounds or
+                              self.candidates(o.position, r.activities, o.deadline, now) - self._asked_peers):
             self._request(o, r.activities, r.round + 1, now)
             return
         self._req = None

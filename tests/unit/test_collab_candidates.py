@@ -112,17 +112,30 @@ def test_the_bound_follows_activities_and_reach_slack():
 
 
 @pytest.mark.parametrize("policy", ["continue", "skip"])
-def test_no_candidate_applies_the_policy_at_once(policy):
-    fsm = requester({2: reach_at(-3000.0), 3: reach_at(5000.0)}, policy=policy)
+def test_no_candidate_asks_nobody_and_the_policy_waits_out_the_rounds(policy):
+    fsm = requester({2: reach_at(-3000.0), 3: reach_at(5000.0)}, policy=policy, max_rounds=3, offer_window=1.0,
+                    peer_dead_after=100.0)
     out = fsm.handle(Forecast(((7, 130.0, 0),)), 10.0)
-    req = one(out, HelpRequest)
-    assert req.to == ()                                  # published for the record only: nobody hears it
+    assert one(out, HelpRequest).to == ()                # published for the record only: nobody hears it
+    assert fsm.state is State.REQUESTING
+    assert [m.event for m in fsm.poll(11.0) if isinstance(m, Transition)] == ["retry"]
+    assert [m.event for m in fsm.poll(12.0) if isinstance(m, Transition)] == ["retry"]
+    out = fsm.poll(13.0)
     events = [m.event for m in out if isinstance(m, Transition)]
-    assert events == ["at_risk", "continue_late" if policy == "continue" else "skip"]
-    assert fsm.state is State.NORMAL and fsm.requests == 1
+    assert events == ["continue_late" if policy == "continue" else "skip"]
+    assert fsm.state is State.NORMAL and fsm.requests == 3
     assert (7 in fsm.owned) == (policy == "continue")
     if policy == "skip":
         assert one(out, TargetSkipped).reason == "no_candidate"
+
+
+def test_a_peer_first_heard_during_a_round_without_candidates_is_asked_in_the_next():
+    # start-up: the request goes out before the near peer's first claims came in (x20 demo, UAV 2)
+    fsm = requester({2: reach_at(-3000.0)}, offer_window=1.0, peer_dead_after=100.0)
+    assert one(fsm.handle(Forecast(((7, 130.0, 0),)), 10.0), HelpRequest).to == ()
+    fsm.handle(claims(3, 10.5, reach_at(900.0)), 10.5)
+    req = one(fsm.poll(11.0), HelpRequest)
+    assert req.to == (3,) and req.round == 2 and fsm.state is State.REQUESTING
 
 
 def test_without_any_live_peer_the_request_is_open_and_the_window_runs():
@@ -216,23 +229,40 @@ def test_reach_is_recorded_so_the_re_run_asks_the_same_peers(tmp_path):
     put("swarm/m/uav/3/claims", c)
     run(fsm.handle(c, 15.0))
     out = fsm.handle(Forecast(((8, 130.0, 0),)), 16.0)
-    assert one(out, HelpRequest).to == () and fsm.state is State.NORMAL
+    assert one(out, HelpRequest).to == () and fsm.state is State.REQUESTING
     run(out)
+    for now in (17.2, 18.4, 19.6):                     # nobody in reach in any round: continue late
+        run(fsm.poll(now))
+    assert fsm.state is State.NORMAL
     rec.close()
     r = check(path)
     assert r.differences == [] and r.recorded == r.replayed >= 5, r.report()
 
 
 def test_a_target_still_late_is_asked_again_with_a_bounded_back_off():
-    """No candidate each time: continue late, and ask again after 5, 10, 20, 40, then every 60 s."""
-    fsm = requester({2: reach_at(-9000.0)}, retry_after=5.0, retry_backoff=2.0, retry_max=60.0, peer_dead_after=1e9)
-    now, asked = 10.0, []
-    while now < 260.0:
-        out = fsm.handle(Forecast(((7, 1e4, 0),)), now)
-        if any(isinstance(m, HelpRequest) for m in out):
-            asked.append(now)
-            assert fsm.state is State.NORMAL
+    """No candidate in any round: continue late, and ask again 5, 10, 20, 40, then every 60 s later."""
+    fsm = requester({2: reach_at(-9000.0)}, retry_after=5.0, retry_backoff=2.0, retry_max=60.0, peer_dead_after=1e9,
+                    offer_window=1.0, max_rounds=3)
+    now, asked, gave_up = 10.0, [], []
+    while now < 300.0:
+        out = fsm.handle(Forecast(((7, 1e4, 0),)), now) + fsm.poll(now)
+        asked += [now for m in out if isinstance(m, HelpRequest) and m.round == 1]
+        gave_up += [now for m in out if isinstance(m, Transition) and m.event == "continue_late"]
         now = round(now + 0.5, 1)
-    assert [b - a for a, b in zip(asked, asked[1:])] == [5.0, 10.0, 20.0, 40.0, 60.0, 60.0]
+    assert [a - g for g, a in zip(gave_up, asked[1:])][:6] == [5.0, 10.0, 20.0, 40.0, 60.0, 60.0]
+    assert all(g - a == 3.0 for a, g in zip(asked, gave_up))        # three rounds of the offer window each
     with pytest.raises(ValueError, match="retry_backoff"):
         Config(retry_backoff=0.5)
+
+
+def test_a_candidate_first_heard_in_the_last_round_gets_one_more():
+    # x20 demo, UAV 2: the near peer's first claims came in during the last round, which asked nobody;
+    # giving up then lost that peer to another request of the same requester
+    fsm = requester({2: reach_at(-3000.0)}, offer_window=1.0, peer_dead_after=100.0, max_rounds=2)
+    fsm.handle(Forecast(((7, 130.0, 0),)), 10.0)
+    assert one(fsm.poll(11.0), HelpRequest).to == ()         # round 2 of 2: nobody in reach yet
+    fsm.handle(claims(3, 11.5, reach_at(900.0)), 11.5)
+    req = one(fsm.poll(12.0), HelpRequest)
+    assert req.to == (3,) and req.round == 3 and fsm.state is State.REQUESTING
+    fsm.handle(HelpDecline(req.req_id, 3, 1, 7, "no_slack"), 12.1)   # asked once: no further round for it
+    assert fsm.state is State.NORMAL and 7 in fsm.late
