@@ -29,11 +29,11 @@ import subprocess
 import sys
 import threading
 
+from swarmlink.childproc import LOG_FORMAT, ChildLog, child_env
+
 from .config import EmulatorConfig
 
 log = logging.getLogger("emulator")
-LEVELS = {"DEBUG": logging.DEBUG, "INFO": logging.INFO, "WARNING": logging.WARNING, "ERROR": logging.ERROR,
-          "CRITICAL": logging.CRITICAL}
 
 
 class EmulatorProcessError(RuntimeError):
@@ -48,7 +48,7 @@ class EmulatorProcess:
         self._lines: queue.Queue = queue.Queue()
         self._addresses: dict[tuple[int, int], tuple[str, int]] = {}
         self._threads: list[threading.Thread] = []
-        self._stderr_tail: list[str] = []
+        self._stderr = ChildLog(log)
         self.error: str | None = None
         self.stats: dict = {}
 
@@ -80,7 +80,7 @@ class EmulatorProcess:
             self.spawn()
             msg = self._next(self.start_timeout)
             if msg is None or "ready" not in msg:
-                why = (msg or {}).get("error") or self._why_gone()
+                why = (msg or {}).get("error") or self._stderr.why_gone()
                 raise EmulatorProcessError(f"the emulator process did not start: {why}")
             for net, sysid, host, port in msg["ready"]:
                 self._addresses[(net, sysid)] = (host, port)
@@ -115,7 +115,7 @@ class EmulatorProcess:
         while not self._lines.empty():
             self._take(self._lines.get_nowait())
         if p.returncode not in (0, -signal.SIGKILL) and self.error is None:
-            self.error = f"emulator process exited with status {p.returncode}: {self._why_gone()}"
+            self.error = f"emulator process exited with status {p.returncode}: {self._stderr.why_gone()}"
 
     def __enter__(self) -> "EmulatorProcess":
         return self.start()
@@ -171,25 +171,7 @@ class EmulatorProcess:
         self._lines.put(None)                  # end of output: the child is gone
 
     def _read_stderr(self) -> None:
-        for raw in self.proc.stderr if self.proc else ():
-            line = raw.decode(errors="replace").rstrip()
-            self._stderr_tail = (self._stderr_tail + [line])[-20:]
-            level, _, text = line.partition(" ")
-            log.log(LEVELS.get(level, logging.WARNING), "%s", text if level in LEVELS else line)
-
-    def _why_gone(self) -> str:
-        tail = [s for s in self._stderr_tail if s.strip()]
-        return tail[-1] if tail else "no output"
-
-
-def child_env() -> dict:
-    """This environment, with the directory holding our packages first on the child's path (a run
-    started from anywhere, installed or not, finds the same code)."""
-    import os
-    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join([root] + ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else []))
-    return env
+        self._stderr.read(self.proc.stderr if self.proc else None)
 
 
 # ---- the child --------------------------------------------------------------------------------------
@@ -204,7 +186,7 @@ def main() -> int:
     from .runner import Emulator
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    logging.basicConfig(level=logging.INFO, stream=sys.stderr, format="%(levelname)s %(name)s: %(message)s")
+    logging.basicConfig(level=logging.INFO, stream=sys.stderr, format=LOG_FORMAT)
     line = sys.stdin.buffer.readline()
     if not line.strip() or line.strip() == b"quit":
         return 0                                   # stopped (or gone) before configuring us

@@ -34,10 +34,10 @@ import threading
 import time
 from collections import deque
 
+from swarmlink.childproc import LOG_FORMAT, ChildLog, child_env
+
 log = logging.getLogger("vehicle_agent")
 COMPID = 191
-LEVELS = {"DEBUG": logging.DEBUG, "INFO": logging.INFO, "WARNING": logging.WARNING, "ERROR": logging.ERROR,
-          "CRITICAL": logging.CRITICAL}
 FLUSH_EVERY = 0.05          # s between two batches of recorded frames
 
 
@@ -51,7 +51,7 @@ class AgentProcess:
         self.errors = 0
         self.error: str | None = None
         self.ready = threading.Event()
-        self._stderr_tail: list[str] = []
+        self._stderr = ChildLog(log)
         fr, self._frames_w = os.pipe()
         self._frames_r = os.fdopen(fr, "rb")
         self.proc = subprocess.Popen([python, "-m", "vehicle_agent.pool_process", str(self._frames_w)],
@@ -77,7 +77,7 @@ class AgentProcess:
 
     def wait_ready(self, timeout: float = 60.0) -> None:
         if not self.ready.wait(timeout) or self.error is not None:
-            raise AgentProcessError(f"the agents did not start: {self.error or self._why_gone()}")
+            raise AgentProcessError(f"the agents did not start: {self.error or self._stderr.why_gone()}")
 
     def stop_agent(self, uav: int) -> None:
         self._write(f"stop {int(uav)}\n".encode())
@@ -101,7 +101,7 @@ class AgentProcess:
         for t in self._threads:
             t.join(2.0)
         if p.returncode not in (0, -signal.SIGKILL) and self.error is None:
-            self.error = f"agent process exited with status {p.returncode}: {self._why_gone()}"
+            self.error = f"agent process exited with status {p.returncode}: {self._stderr.why_gone()}"
             log.error("%s", self.error)
 
     @property
@@ -135,11 +135,7 @@ class AgentProcess:
                 self.ready.set()
 
     def _read_stderr(self) -> None:
-        for raw in self.proc.stderr:
-            line = raw.decode(errors="replace").rstrip()
-            self._stderr_tail = (self._stderr_tail + [line])[-20:]
-            level, _, text = line.partition(" ")
-            log.log(LEVELS.get(level, logging.WARNING), "%s", text if level in LEVELS else line)
+        self._stderr.read(self.proc.stderr if self.proc else None)
 
     def _read_frames(self) -> None:
         f = self._frames_r
@@ -157,20 +153,6 @@ class AgentProcess:
             log.warning("agent frames pipe: %s", e)
         finally:
             f.close()
-
-    def _why_gone(self) -> str:
-        tail = [s for s in self._stderr_tail if s.strip()]
-        return tail[-1] if tail else "no output"
-
-
-def child_env() -> dict:
-    """This environment, with the directory holding our packages first on the child's path (a run
-    started from anywhere, installed or not, finds the same code)."""
-    import os
-    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join([root] + ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else []))
-    return env
 
 
 # ---- the child --------------------------------------------------------------------------------------
@@ -224,7 +206,7 @@ def _say(obj) -> None:
 
 def main() -> int:
     signal.signal(signal.SIGINT, signal.SIG_IGN)   # Ctrl-C reaches the group: the parent decides
-    logging.basicConfig(level=logging.INFO, stream=sys.stderr, format="%(levelname)s %(name)s: %(message)s")
+    logging.basicConfig(level=logging.INFO, stream=sys.stderr, format=LOG_FORMAT)
     fd = int(sys.argv[1]) if len(sys.argv) > 1 else -1
     from swarmlink import bus_keys
     from swarmlink.bus import Bus
