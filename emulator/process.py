@@ -29,7 +29,7 @@ import subprocess
 import sys
 import threading
 
-from swarmlink.childproc import LOG_FORMAT, ChildLog, child_env
+from swarmlink.childproc import LOG_FORMAT, ChildLog, child_env, stop_child
 
 from .config import EmulatorConfig
 
@@ -94,22 +94,7 @@ class EmulatorProcess:
         p, self.proc = self.proc, None
         if p is None:
             return
-        try:
-            if p.poll() is None:
-                p.stdin.write(b"quit\n")
-                p.stdin.flush()
-        except (BrokenPipeError, OSError, ValueError):
-            pass
-        try:
-            p.stdin.close()
-        except (BrokenPipeError, OSError):
-            pass
-        try:
-            p.wait(timeout)
-        except subprocess.TimeoutExpired:
-            log.warning("emulator process %d did not stop within %.0f s: killing it", p.pid, timeout)
-            p.kill()
-            p.wait()
+        stop_child(p, timeout, "emulator", log)
         for t in self._threads:
             t.join(1.0)
         while not self._lines.empty():

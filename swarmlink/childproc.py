@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import logging
 import os
+import subprocess
 from typing import IO, Iterable
 
 LEVELS = {"DEBUG": logging.DEBUG, "INFO": logging.INFO, "WARNING": logging.WARNING, "ERROR": logging.ERROR,
@@ -38,3 +39,24 @@ class ChildLog:
     def why_gone(self) -> str:
         tail = [s for s in self.tail if s.strip()]
         return tail[-1] if tail else "no output"
+
+
+def stop_child(p: subprocess.Popen, timeout: float, what: str, log: logging.Logger) -> None:
+    """Ask a child that reads "quit" on stdin to stop (then end its stdin: it stops on end of file
+    too), wait up to `timeout` s, kill it if it is still there."""
+    try:
+        if p.poll() is None:
+            p.stdin.write(b"quit\n")
+            p.stdin.flush()
+    except (BrokenPipeError, OSError, ValueError):
+        pass
+    try:
+        p.stdin.close()
+    except (BrokenPipeError, OSError):
+        pass
+    try:
+        p.wait(timeout)
+    except subprocess.TimeoutExpired:
+        log.warning("%s process %d did not stop within %.0f s: killing it", what, p.pid, timeout)
+        p.kill()
+        p.wait()

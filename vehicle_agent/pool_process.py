@@ -34,7 +34,7 @@ import threading
 import time
 from collections import deque
 
-from swarmlink.childproc import LOG_FORMAT, ChildLog, child_env
+from swarmlink.childproc import LOG_FORMAT, ChildLog, child_env, stop_child
 
 log = logging.getLogger("vehicle_agent")
 COMPID = 191
@@ -87,17 +87,7 @@ class AgentProcess:
         if p is None:
             return
         self.proc = None
-        self._write(b"quit\n", p)
-        try:
-            p.stdin.close()
-        except OSError:
-            pass
-        try:
-            p.wait(timeout)
-        except subprocess.TimeoutExpired:
-            log.warning("agent process %d did not stop within %.0f s: killing it", p.pid, timeout)
-            p.kill()
-            p.wait()
+        stop_child(p, timeout, "agent", log)
         for t in self._threads:
             t.join(2.0)
         if p.returncode not in (0, -signal.SIGKILL) and self.error is None:
@@ -108,8 +98,8 @@ class AgentProcess:
     def running(self) -> bool:
         return self.proc is not None and self.proc.poll() is None
 
-    def _write(self, data: bytes, proc=None) -> None:
-        p = proc or self.proc
+    def _write(self, data: bytes) -> None:
+        p = self.proc
         if p is None or p.poll() is not None:
             return
         try:
