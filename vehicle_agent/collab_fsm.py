@@ -33,7 +33,7 @@ from swarmlink.collab_messages import (Claims, HelpAck, HelpAward, HelpDecline, 
                                        TargetDone, TargetSkipped, Transition)
 from vehicle_agent.collab_types import (Config, Estimator, Forecast, InsertWork, Owned, Quote,  # noqa: F401
                                         RemoveWork, Vec3, Watch as _Watch, WorkFinished, WorkInserted, choose,
-                                        earliest_finish)
+                                        closed_news, earliest_finish)
 
 
 class State(str, Enum):
@@ -83,8 +83,7 @@ class CollabFSM:
         """passed: (target, epoch) of visits the mission shows already flown when this FSM starts (a
         restart): reported done (recovered) unless a peer's claims show it knew already (they are not
         in our own claims before that, or they would tell the peers and silence the report)."""
-        self.uav, self.cfg, self.estimator, self.boot = uav, config, estimator, boot
-        self.state = N
+        self.uav, self.cfg, self.estimator, self.boot, self.state = uav, config, estimator, boot, N
         self.owned: dict[int, Owned] = {o.target: o for o in owned}
         self._unreported: dict[int, int] = dict(passed)
         self._report_at: float | None = None
@@ -94,13 +93,12 @@ class CollabFSM:
         self.forecast: dict[int, tuple[float, int]] = {}
         self.taken = {o.target for o in self.owned.values() if o.epoch > 0}   # received from peers: no margin
         self.taken_from: dict[int, int] = {}  # target -> the peer it came from (this boot only)
-        self.requests = self.granted = 0     # counters for reports
-        self._n = 0
-        self._peers: dict[int, float] = {}
+        self.requests = self.granted = self._n = 0     # counters for reports; requests made this boot
+        self._peers: dict[int, float] = {}           # peer -> when its claims were last heard
         self._reach: dict[int, tuple | None] = {}    # peer -> Claims.reach it last sent
+        self._closed_heard: dict[int, tuple] = {}    # peer -> Claims.closed it last sent
         self._watch: dict[int, _Watch] = {}
-        self._seen_taken: dict[int, tuple] = {}  # target -> (helper, *taken entry): handovers peers announced,
-                                                 # relayed to the previous owner once the helper is silent
+        self._seen_taken: dict[int, tuple] = {}  # target -> (helper, *taken entry): handovers peers announced
         self._decisions: OrderedDict[str, HelpAck] = OrderedDict()   # helper's answers, for retries
         # conversation of the current state
         self._req: HelpRequest | None = None
@@ -111,8 +109,7 @@ class CollabFSM:
         self._asked_peers: set[int] = set()  # asked in any round of this target
         self._award: HelpAward | None = None
         self._offer: HelpOffer | None = None
-        self._timer = 0.0        # when the state's timer fires
-        self._until = 0.0        # AWARDING: give up at
+        self._timer = self._until = 0.0      # when the state's timer fires; AWARDING: give up at
         self._out: list = []
 
     # -- public API --------------------------------------------------------------------------
@@ -193,9 +190,12 @@ class CollabFSM:
         claimed = dict(c.owned)
         if self.state is AW and c.uav == self._award.helper and claimed.get(self._award.target, -1) >= self._award.epoch:
             self._handed_over(now, "claims")
-        for t in c.closed:
+        for t in (c.closed if self._unreported else ()):
             self._unreported.pop(t, None)
-            self._closed_by_peer(t, now)
+        if closed_news(c.closed, self._closed_heard.get(c.uav), self.closed, (self.owned, self._watch, self._seen_taken)):
+            for t in c.closed:
+                self._closed_by_peer(t, now)
+        self._closed_heard[c.uav] = c.closed
         for t in [t for t, e in self._seen_taken.items() if e[0] == c.uav and t not in claimed]:
             del self._seen_taken[t]                    # that helper no longer holds it
         for t, e, helper, act, x, y, z, dl in c.given:  # what it handed over, as (helper, *taken entry)

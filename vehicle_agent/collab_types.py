@@ -140,3 +140,15 @@ def choose(live: set[int], heard: dict[int, float], reach: dict[int, tuple | Non
              for u in live if u not in exclude}
     fit = sorted((b, u) for u, b in bound.items() if reach.get(u) is None or now + b <= deadline)
     return {u for _, u in (fit[:cfg.max_asked] if cfg.max_asked > 0 else fit)}
+
+
+def closed_news(listed: tuple[int, ...], last: tuple[int, ...] | None, closed: set[int], held: tuple) -> bool:
+    """Whether a peer's Claims.closed `listed` (every target it knows closed: late in a mission, all of
+    them, from every peer twice a second) can change anything for an FSM whose closed set is `closed`
+    (which never shrinks) and which holds the targets in the dicts `held` (owned, watched, seen taken):
+    the same list as the peer's last (`last`) or only targets closed here already, none of them held,
+    cannot. Set operations at C speed instead of a Python step per listed target."""
+    if not all(closed.isdisjoint(h) for h in held):
+        return True
+    return listed != last and not set(listed) <= closed
+

@@ -460,3 +460,36 @@ def test_with_no_offer_a_busy_peer_makes_the_round_wait_out_its_window():
     req2 = fsm._req
     fsm.handle(HelpDecline(req2.req_id, 3, 1, 7, "busy"), 11.01)
     assert one(fsm.handle(offer(req2, 2), 11.02), HelpAward).helper == 2         # an offer: award at once
+
+
+def test_closed_news_says_no_only_when_the_claims_closed_list_cannot_change_anything():
+    """collab_types.closed_news, the shortcut of _on_claims over a peer's closed list, against the
+    loop it saves (seeded random sets): 'no news' must mean every listed target is closed here and
+    none is held (owned, watched, seen taken); the same list as the peer's last, processed then, too."""
+    import random
+
+    from vehicle_agent.collab_types import closed_news
+
+    rng = random.Random(7)
+    for _ in range(3000):
+        closed = {t for t in range(30) if rng.random() < 0.5}
+        held = tuple({t: 0 for t in range(30) if rng.random() < 0.1} for _ in range(3))
+        listed = tuple(sorted(t for t in range(30) if rng.random() < 0.4))
+        last = listed if rng.random() < 0.5 else None
+        if last is not None:
+            closed |= set(last)                  # what the peer sent last was processed: all closed here
+        would_change = any(t not in closed or any(t in h for h in held) for t in listed)
+        if not closed_news(listed, last, closed, held):
+            assert not would_change, (listed, last, closed, held)
+        if any(closed & h.keys() for h in held):
+            assert closed_news(listed, last, closed, held)      # a closed target still held: look
+
+
+def test_a_peers_repeated_claims_are_cheap_but_still_close_what_is_news():
+    fsm = CollabFSM(1, [owned(7), owned(8)], estimator=lambda r, now: None, boot="b")
+    c = Claims(uav=2, owned=(), closed=(3, 4, 5), time=1.0)
+    fsm.handle(c, 1.0)
+    assert fsm.closed == {3, 4, 5} and set(fsm.owned) == {7, 8}
+    fsm.handle(Claims(uav=2, owned=(), closed=(3, 4, 5), time=1.5), 1.5)       # nothing new
+    out = fsm.handle(Claims(uav=2, owned=(), closed=(3, 4, 5, 8), time=2.0), 2.0)
+    assert 8 in fsm.closed and 8 not in fsm.owned and of(out, RemoveWork)
