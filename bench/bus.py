@@ -6,10 +6,10 @@
    holds the hub. One-way latency = receive time -
    send time, both CLOCK_MONOTONIC (system-wide on Linux, so comparable across processes), seen by
    the ground station (subscriber on the hub session itself) and by a peer agent (another client).
-2. Collaboration round: N agents, each with the real collaboration FSM (vehicle_agent.collab_fsm)
-   tapped by swarmlink.record_fsm (its inputs published, as agents record them), run by one thread
-   per process woken by the agents' bus inboxes (as vehicle_agent.pool.AgentPool runs agents; a
-   callback only queues the message; every FSM's timers polled every 0.05 s, the pool's period).
+2. Collaboration round: N agents (bench/bus_agents.BenchAgent), each with the real collaboration
+   FSM (vehicle_agent.collab_fsm) tapped by swarmlink.record_fsm and sent by vehicle_agent.outbox as
+   agents do, stepped by the agents' own vehicle_agent.pool.AgentPool (one thread per process, woken
+   by bus mail, every agent swept every 0.05 s); helpers report the awarded work done 1 s later.
    The agents are spread over a 6 km square (as missions/stress.toml's 50 UAVs), agent 1 in the
    middle is at risk for a target next to it due --left s after the request (default 120; inf:
    no deadline, so every peer is a candidate, the worst case). As real agents do, every agent
@@ -202,15 +202,10 @@ def bench_rounds(n_agents: int, rounds: int, window: float, addressed: bool, pro
             done.clear()
             t0s[target] = t0 = time.monotonic()
             c0 = time.process_time()
-            with g.locks[1]:
-                fsm = g.fsms[1]
-                if math.isfinite(left):        # due `left` s from now (the helpers quote time left)
-                    fsm.owned[target] = replace(fsm.owned[target], deadline=t0 + left)
-                out = fsm.handle(Forecast(((target, 2e9, 0),)), t0)
-                asked.append(len(fsm._req.to) if fsm._req is not None else 0)
-            g.run_out(1, out)
-            with g.locks[1]:
-                g.taps[1].flush_due()
+            fsm = g.fsms[1]
+            if math.isfinite(left):            # due `left` s from now (the helpers quote time left)
+                fsm.owned[target] = replace(fsm.owned[target], deadline=t0 + left)
+            g.agents[1].inject(Forecast(((target, 2e9, 0),)))    # its next step (the pool's thread) requests
             if not done.wait(10.0) or target not in acks:
                 failed += 1
                 if failed >= 3 or time.monotonic() - started > 90:   # cannot finish rounds: say so
@@ -218,6 +213,7 @@ def bench_rounds(n_agents: int, rounds: int, window: float, addressed: bool, pro
                 time.sleep(2.0)            # let the failed round's retries die out
                 continue
             offers.append(len(g.fsms[1]._offers))
+            asked.append(g.agents[1].asked)
             cpu.append(time.process_time() - c0)
             while g.fsms[1].state.value != "normal" and time.monotonic() - t0 < 10:   # the round's last message
                 time.sleep(0.001)

@@ -1,16 +1,17 @@
 """The agents of bench/bus.py's collaboration round: where each flies, its own mission and quote,
-and `Group`, the agents one process hosts (each with the real CollabFSM, tapped as agents record
-it, woken by its bus inboxes as an AgentPool runs agents). Kept apart so bench/bus.py stays short."""
+and `Group`, the agents one process hosts (BenchAgents: the real CollabFSM, tapped and sent as
+agents do, stepped by the agents' own AgentPool). Kept apart so bench/bus.py stays short."""
 from __future__ import annotations
 
+import math
 import os
-import queue
-import threading
 import time
 
 from swarmlink import bus_keys as K
-from swarmlink.bus import Bus
+from swarmlink.bus import Bus, Inbox
 from swarmlink.bus_config import BusConfig
+from swarmlink.collab_messages import HelpAward, Transition, topics
+from vehicle_agent.collab_fsm import Forecast, InsertWork, WorkFinished, WorkInserted
 
 MISSION = "bench"
 PROBE = f"{K.mission_prefix(MISSION)}/probe"
@@ -78,27 +79,102 @@ def _estimator(uav: int):
     return estimator
 
 
+class BenchAgent:
+    """What vehicle_agent.agent.VehicleAgent does with its collaboration, without an autopilot: the
+    real CollabFSM (tapped by swarmlink.record_fsm, its output sent by vehicle_agent.outbox.Outbox as
+    the agent's), its bus inboxes (claims waking nobody, as the agent's), its claims every 0.5 s with
+    its reach, a step as AgentPool steps agents (inboxes, then the FSM's timers). The helper's mission
+    upload is not emulated (WorkInserted at once); the work is done `work` s after the award
+    (WorkFinished: its done report closes it everywhere, as a helper's flight would)."""
+
+    def __init__(self, uav: int, bus, fsm, addressed: bool, claims: bool, work: float, on_award=None, on_ack=None):
+        from swarmlink.collab_messages import COLLAB_TYPES
+        from swarmlink.record_fsm import tap
+        from vehicle_agent.outbox import Outbox
+
+        self.uav, self.bus, self.fsm, self.work = uav, bus, fsm, work
+        self.on_award, self.on_ack = on_award, on_ack
+        self.errors, self.asked = 0, 0
+        self.tap = tap(fsm, bus, MISSION, deferred=True)              # as an agent's
+        self.outbox = Outbox(bus, MISSION, self.tap)
+        keys = [(k, "/done/" not in k) for k in (K.collab_agent(MISSION, uav) if addressed else (K.collab_all(MISSION),))]
+        if claims:
+            keys.append((K.all_claims(MISSION), False))
+        self._queues = [bus.inbox(k, COLLAB_TYPES, wake=w)[0] for k, w in keys]
+        self._waking = [q for q, (_, w) in zip(self._queues, keys) if w]
+        self.local = Inbox()                     # the bench's own input (agent 1's forecast), then a wake-up
+        self.reach = reach(uav)
+        self._flying: list = []                  # (done at, target)
+        self._last_claims = time.monotonic() - 0.5 * (uav * 7919 % 1000) / 1000   # phases spread, as agents' are
+
+    def inject(self, event) -> None:
+        self.local.put_nowait(event)
+        if self.bus.on_mail is not None:
+            self.bus.on_mail(self.bus)
+
+    def step(self, wait: float = 0.0, mail_only: bool = False) -> None:
+        fsm = self.fsm
+        while not self.local.empty():
+            ev = self.local.get_nowait()
+            self._act(fsm.handle(ev, time.monotonic()))
+            if isinstance(ev, Forecast):
+                self.asked = len(fsm._req.to) if fsm._req is not None else 0
+        for q in (self._waking if mail_only else self._queues):        # as the agent's step
+            while not q.empty():
+                _, msg = q.get_nowait()
+                now = time.monotonic()
+                if isinstance(msg, HelpAward) and msg.helper == self.uav and self.on_award:
+                    self.on_award(msg.target, now)
+                try:
+                    out = fsm.handle(msg, now)
+                except Exception:
+                    continue
+                self._act(out)
+        now = time.monotonic()
+        while self._flying and self._flying[0][0] <= now:
+            self._act(fsm.handle(WorkFinished(self._flying.pop(0)[1]), now))
+        self._act(fsm.poll(now))
+        if now - self._last_claims >= 0.5:
+            self._last_claims = now
+            c = fsm.claims(now, reach=self.reach)
+            for key in topics(c, MISSION):
+                self.bus.publish(key, c, droppable=True, express=False)      # as the agent's
+        if not self.outbox.deferred:
+            self.outbox.flush()
+
+    def _act(self, out: list) -> None:
+        for a in out:
+            if isinstance(a, Transition) and a.uav == 1 and a.event == "handed_over" and self.on_ack:
+                self.on_ack(a.target, time.monotonic())
+        for a in self.outbox.send(out):
+            if isinstance(a, InsertWork) and a.reason == "award":     # (a reclaim's upload answers nobody)
+                self._act(self.fsm.handle(WorkInserted(a.req_id, True), time.monotonic()))
+                if math.isfinite(self.work):
+                    self._flying.append((time.monotonic() + self.work, a.target))
+
+    def stop(self) -> None:
+        pass
+
+
 class Group:
-    """The agents `ids` hosted by this process, each with the real CollabFSM, run by one thread woken
-    by their bus inboxes (Bus.on_mail, as an AgentPool runs agents), claims every 0.5 s. shared=False:
-    each agent its own Zenoh client session (as separate vehicles have); True: one session for all,
-    their inboxes through vehicle_agent.pool.SharedInboxes (as `swarm run` hosts its agents).
-    Agent 1 is the requester (owns one target per round, 100 m from it, due `left` s after the
-    request); every other agent's estimator is the agent's own (vehicle_agent.predict.quote on a
-    6-target mission among 5 obstacles around its place, see _world); each FSM is tapped by
-    swarmlink.record_fsm as the agents' are; the helper's mission upload is not emulated
-    (WorkInserted at once)."""
+    """The agents `ids` hosted by this process as BenchAgents, stepped by the agents' own
+    vehicle_agent.pool.AgentPool (one thread: woken by their bus mail, every agent swept every 0.05 s).
+    shared=False: each agent its own Zenoh client session (as separate vehicles have); True: one
+    session for all, their inboxes through vehicle_agent.pool.SharedInboxes (as `swarm run` hosts its
+    agents). Agent 1 is the requester (owns one target per round, 100 m from it, due `left` s after
+    the request); every other agent's estimator is the agent's own (vehicle_agent.predict.quote on a
+    6-target mission among 5 obstacles around its place, see _world)."""
 
     def __init__(self, endpoint: str, ids: list[int], rounds: int, window: float, addressed: bool,
                  on_award=None, on_ack=None, helper_claims: bool = True, shared: bool = False):
-        from swarmlink.collab_messages import COLLAB_TYPES, HelpAward, HelpRequest, publish, topics
-        from swarmlink.record_fsm import tap
-        from vehicle_agent.collab_fsm import CollabFSM, Config, InsertWork, Owned, RemoveWork, Transition, WorkInserted
+        from swarmlink.collab_messages import HelpRequest
+        from vehicle_agent.collab_fsm import CollabFSM, Config, Owned
+        from vehicle_agent.pool import AgentPool
         from vehicle_agent.quiet_gc import settle
 
         cfg = Config(offer_window=window, **({"max_asked": int(os.environ["BUS_BENCH_ASKED"])}
                                              if os.environ.get("BUS_BENCH_ASKED") else {}))
-        self.ids, self.stop = ids, threading.Event()
+        self.ids = ids
         self.shared = None
         if shared:
             from swarmlink.bus_config import open_session
@@ -107,94 +183,22 @@ class Group:
             self.buses = {u: self.shared.bus(f"a{u}") for u in ids}
         else:
             self.buses = {u: Bus.open(BusConfig.client(endpoint), name=f"a{u}") for u in ids}
-        self.locks = {u: threading.Lock() for u in ids}
-
+        work = float(os.environ.get("BUS_BENCH_WORK", "1.0"))
         where = (AREA / 2 + 100.0, AREA / 2 + 100.0, 30.0)
         targets = [Owned(1000 + r, 1, where, deadline=1e9) for r in range(rounds)]
-        self.fsms = {u: CollabFSM(u, targets if u == 1 else [], _estimator(u), cfg, boot="b") for u in ids}
-        self.reach = {u: reach(u) for u in ids}
         warm = HelpRequest("0.w.0", 0, 1, 7, (*base(1), 30.0), 1e9, 0)
-        self.taps = {}
-        for u in ids:          # each helper has quoted once before (its own route's legs are cached)
-            self.fsms[u].estimator(warm, 0.0)
-            self.taps[u] = tap(self.fsms[u], self.buses[u], MISSION, deferred=True)   # as an agent's
-
-        def run_out(u: int, out: list) -> None:
-            for a in sorted(out, key=lambda m: isinstance(m, Transition)):   # as the agent: peers' first
-                if isinstance(a, Transition) and a.uav == 1 and a.event == "handed_over" and on_ack:
-                    on_ack(a.target, time.monotonic())
-                if isinstance(a, InsertWork):      # mission upload not emulated: done at once
-                    if a.reason == "award":        # (a reclaim's upload answers nobody)
-                        with self.locks[u]:
-                            more = self.fsms[u].handle(WorkInserted(a.req_id, True), time.monotonic())
-                        run_out(u, more)
-                    continue
-                if isinstance(a, RemoveWork):      # a local action: nothing to send
-                    continue
-                publish(self.buses[u], a, MISSION)   # as the agent: every message, transitions included
-        self.run_out = run_out
-
-        # as vehicle_agent.agent under an AgentPool (swarm run beyond 16 agents): the agents' inboxes
-        # wake the one thread that runs every agent of this process
-        mail: queue.SimpleQueue = queue.SimpleQueue()
-        self.queues: dict[int, list] = {}
-
-        def worker():
-            while not self.stop.is_set():
-                try:
-                    u = mail.get(timeout=0.1)
-                except queue.Empty:
-                    continue
-                for q in self.queues[u]:
-                    while not q.empty():
-                        _, msg = q.get_nowait()
-                        now = time.monotonic()
-                        if isinstance(msg, HelpAward) and msg.helper == u and on_award:
-                            on_award(msg.target, now)
-                        with self.locks[u]:
-                            try:
-                                out = self.fsms[u].handle(msg, now)
-                            except Exception:
-                                continue
-                        run_out(u, out)
-                with self.locks[u]:            # as VehicleAgent.step: the step's FSM inputs, after its messages
-                    self.taps[u].flush_due()
-
-        for u, b in self.buses.items():
-            keys = K.collab_agent(MISSION, u) if addressed else (K.collab_all(MISSION),)
-            if u == 1 or helper_claims:                                     # claims: as agents do
-                keys += (K.all_claims(MISSION),)
-            self.queues[u] = [b.inbox(kx, COLLAB_TYPES)[0] for kx in keys]
-            b.on_mail = lambda bus, u=u: mail.put(u)
+        self.agents, self.fsms = {}, {}
+        for u in ids:
+            fsm = self.fsms[u] = CollabFSM(u, targets if u == 1 else [], _estimator(u), cfg, boot="b")
+            fsm.estimator(warm, 0.0)             # each helper has quoted once before (its route's legs cached)
+            self.agents[u] = BenchAgent(u, self.buses[u], fsm, addressed, u == 1 or helper_claims, work,
+                                        on_award, on_ack)
         # subscriptions propagate to the hub asynchronously: a probe heard by every agent, declared
         # after its other subscriptions, says the hub routes requests to it (see wait_probed)
         self.probed: set[int] = set()
         self._probes = [b.subscribe_raw(PROBE, lambda k, p, u=u: self.probed.add(u)) for u, b in self.buses.items()]
-
-        def claimer():
-            period, j, t0 = 0.5, 0, time.monotonic()
-            while not self.stop.is_set():
-                u = ids[j % len(ids)]
-                with self.locks[u]:
-                    c = self.fsms[u].claims(time.monotonic(), reach=self.reach[u])
-                for key in topics(c, MISSION):
-                    self.buses[u].publish(key, c, droppable=True)
-                j += 1
-                self.stop.wait(max(0.0, t0 + j * period / len(ids) - time.monotonic()))
-
-        def poller():          # every agent's timers, every AgentPool.period (0.05 s) as the pool sweeps them
-            while not self.stop.wait(0.05):
-                for u in ids:
-                    with self.locks[u]:
-                        out = self.fsms[u].poll(time.monotonic())
-                    run_out(u, out)
-                    with self.locks[u]:
-                        self.taps[u].flush_due()
-
         settle()               # as vehicle_agent.pool_process does once its agents are built
-        self.threads = [threading.Thread(target=f, daemon=True) for f in (claimer, worker, poller)]
-        for t in self.threads:
-            t.start()
+        self.pool = AgentPool(list(self.agents.values())).start()
 
     def wait_probed(self, timeout: float = 120.0) -> bool:
         end = time.monotonic() + timeout
@@ -205,9 +209,7 @@ class Group:
         return len(self.probed) == len(self.ids)
 
     def close(self) -> None:
-        self.stop.set()
-        for t in self.threads:
-            t.join(timeout=2)
+        self.pool.stop()
         for b in self.buses.values():
             b.close()
         if self.shared is not None:

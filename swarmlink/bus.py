@@ -29,6 +29,21 @@ log = logging.getLogger("swarmlink.bus")
 import zenoh as _zenoh  # noqa: E402  (after the docstring imports: the one Zenoh dependency here)
 
 _BLOCK, _DROP = _zenoh.CongestionControl.BLOCK, _zenoh.CongestionControl.DROP
+_REMOTE = _zenoh.Locality.REMOTE
+
+# Sessions whose in-process subscribers take only other sessions' samples (vehicle_agent.pool.
+# SharedInboxes: Zenoh hands a session's own puts to its subscribers on a Zenoh thread, ~0.3 ms later
+# and once the GIL is free, per hop of a round between agents of one process). Every Bus on such a
+# session hands its puts to them itself, in the sender's thread: id(session) -> fn(key, payload).
+_LOCAL: dict[int, Callable[[str, bytes], None]] = {}
+
+
+def deliver_locally(session: Any, fn: Callable[[str, bytes], None] | None) -> None:
+    """Register (fn) or remove (None) the local delivery of `session`'s own puts."""
+    if fn is None:
+        _LOCAL.pop(id(session), None)
+    else:
+        _LOCAL[id(session)] = fn
 
 MessageCallback = Callable[[str, Any], None]
 RawCallback = Callable[[str, bytes], None]
@@ -143,10 +158,15 @@ class Bus:
         if lossy and self._drop(self._loss.outgoing):
             self._count("dropped_out")
             return False
-        self.session.put(key, payload, express=express,
-                         congestion_control=_DROP if droppable else _BLOCK)
+        self._put(key, payload, express, _DROP if droppable else _BLOCK)
         self._count("published")
         return True
+
+    def _put(self, key: str, payload: bytes, express: bool, congestion: Any) -> None:
+        self.session.put(key, payload, express=express, congestion_control=congestion)
+        local = _LOCAL.get(id(self.session))
+        if local is not None:
+            local(key, payload)
 
     def publish_mavlink(self, frame: bytes, msgname: str | None = None, *, droppable: bool = False) -> bool:
         """Bridge one raw MAVLink 2 frame to mavlink/<sysid>/<compid>/<MSGNAME> (unsigned frames only:
@@ -160,11 +180,12 @@ class Bus:
                                 droppable=droppable)
 
     # -- subscribing ---------------------------------------------------------------------------
-    def _declare(self, key_expr: str, handler: Callable[[Any], None]) -> Subscription:
+    def _declare(self, key_expr: str, handler: Callable[[Any], None], origin: Any = None) -> Subscription:
         if self._closed:
             raise RuntimeError("bus is closed")
         sub = Subscription(self, None, key_expr)
-        sub._sub = self.session.declare_subscriber(key_expr, handler)
+        sub._sub = self.session.declare_subscriber(key_expr, handler) if origin is None else \
+            self.session.declare_subscriber(key_expr, handler, allowed_origin=origin)
         with self._lock:
             self._subs.append(sub)
         return sub
@@ -208,8 +229,10 @@ class Bus:
 
         return self._declare(key_expr, handler)
 
-    def subscribe_raw(self, key_expr: str, callback: RawCallback, *, lossy: bool = True) -> Subscription:
-        """callback(key, payload bytes) for every sample; no decoding (e.g. mavlink/** frames)."""
+    def subscribe_raw(self, key_expr: str, callback: RawCallback, *, lossy: bool = True,
+                      remote_only: bool = False) -> Subscription:
+        """callback(key, payload bytes) for every sample; no decoding (e.g. mavlink/** frames).
+        remote_only: only samples from other sessions (this one's: see `deliver_locally`)."""
 
         def handler(sample: Any) -> None:
             if lossy and self._drop(self._loss.incoming):
@@ -217,17 +240,18 @@ class Bus:
                 return
             self._call(callback, str(sample.key_expr), sample.payload.to_bytes())
 
-        return self._declare(key_expr, handler)
+        return self._declare(key_expr, handler, _REMOTE if remote_only else None)
 
     def tap(self, key_expr: str, callback: RawCallback) -> Subscription:
         """Every raw sample on key_expr, never subject to loss injection: what the recorder uses."""
         return self.subscribe_raw(key_expr, callback, lossy=False)
 
     def inbox(self, key_expr: str, types: tuple[type, ...] | None = None,
-              maxsize: int = 10000) -> tuple[Inbox, Subscription]:
+              maxsize: int = 10000, *, wake: bool = True) -> tuple[Inbox, Subscription]:
         """A queue of (key, message) to poll from the caller's own thread; full queue -> dropped.
         `bus.on_mail(bus)`, if set, is called (on Zenoh's thread) after each message, so the caller
-        can sleep until mail comes instead of polling."""
+        can sleep until mail comes instead of polling; wake=False: not for this inbox (periodic
+        state such as peers' claims, read at the caller's next step, need not wake it)."""
         q = Inbox(maxsize)
 
         def put(key: str, msg: Any) -> None:
@@ -236,7 +260,7 @@ class Bus:
             except queue.Full:
                 self._count("dropped_in")
                 return
-            if self.on_mail is not None:
+            if wake and self.on_mail is not None:
                 self.on_mail(self)
 
         return q, self.subscribe(key_expr, put, types)

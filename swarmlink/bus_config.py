@@ -88,6 +88,11 @@ class BusConfig:
         c.insert_json5("scouting/gossip/enabled", "false" if self.mode == "client" else "true")
         c.insert_json5("listen/endpoints", json.dumps(list(self.listen)))
         c.insert_json5("connect/endpoints", json.dumps(list(self.connect)))
+        # Zenoh queues 2 batches per priority per link by default, and an express put takes a batch of
+        # its own: a collaboration round's burst of puts (a request to 8 candidates, a pool step's
+        # answers) then waits on the link's one TX thread, for ms on a busy 2-core box. 16 holds such a
+        # burst (batches are allocated lazily, as they fill).
+        c.insert_json5("transport/link/tx/queue/size/data", "16")
         if self.connect:
             # Fail fast on a wrong address instead of retrying for ever at open time.
             c.insert_json5("connect/timeout_ms", "5000")

@@ -395,7 +395,7 @@ def tap(fsm: Any, bus: Any, mission: str, wall: Callable[[], float] = time.monot
     deferred: see FsmTap (the caller then calls `flush_due()` after each step)."""
     def publish(key: str, msg: FsmInputs) -> None:
         if hasattr(bus, "publish_raw"):
-            bus.publish_raw(key, bus_messages.encode(msg), lossy=False)
+            bus.publish_raw(key, bus_messages.encode(msg), lossy=False, express=False)   # batched by Zenoh
         else:
             bus.publish(key, msg)
     return FsmTap(fsm, publish, fsm_key(mission, fsm.uav), wall=wall, deferred=deferred)

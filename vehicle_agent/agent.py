@@ -29,7 +29,7 @@ from typing import Any
 from swarmlink import bus_keys
 from swarmlink.bus import Bus
 from swarmlink.bus_messages import GcsPlan, UavState
-from swarmlink.collab_messages import COLLAB_TYPES, Claims, Transition, publish, topics
+from swarmlink.collab_messages import COLLAB_TYPES, Claims, Transition, topics
 from swarmlink.geo import geodetic_to_enu
 from swarmlink.mavlink.items import mavlink
 from swarmlink.mavlink.link import Link
@@ -38,10 +38,10 @@ from swarmlink.mavlink.transport import Connection
 from swarmlink.slackmeta import MissionFormatError, MissionSchedule, decode, detect_flavor
 from vehicle_agent import predict
 from vehicle_agent.mission_edits import AutopilotMission
+from vehicle_agent.outbox import Outbox
 from vehicle_agent.pool import AgentPool  # noqa: F401  (re-exported: many agents on one thread)
 from vehicle_agent.profile import ProfileError, profile_from_dict
-from vehicle_agent.collab_fsm import (CollabFSM, CollabProtocolError, Config, Forecast, InsertWork, Owned, Quote,
-                                      RemoveWork, WorkFinished)
+from vehicle_agent.collab_fsm import CollabFSM, CollabProtocolError, Config, Forecast, Owned, Quote, WorkFinished
 
 log = logging.getLogger("vehicle_agent")
 COMPID = mavlink.MAV_COMP_ID_ONBOARD_COMPUTER
@@ -77,12 +77,16 @@ class VehicleAgent(AutopilotMission):
         self._stalled_since: float | None = None
         self.autopilot = (self.uav, autopilot_compid)
         self.link_ok = False                   # autopilot heard within Link.lost_after
-        keys = [(k, COLLAB_TYPES) for k in bus_keys.collab_agent(self.mission, self.uav)] + [
-            (bus_keys.all_claims(self.mission), (Claims,)),
-            (bus_keys.gcs(self.mission, "plan"), (GcsPlan,)),
-            (bus_keys.all_states(self.mission), (UavState,))]
-        pairs = [bus.inbox(k, types) for k, types in keys]
+        # peers' claims and states (periodic) and done reports (every peer's) are read at the next step
+        # and wake nobody (N^2 steps a second in one AgentPool otherwise); the rest of the
+        # collaboration and the plan wake the agent
+        keys = [(k, COLLAB_TYPES, "/done/" not in k) for k in bus_keys.collab_agent(self.mission, self.uav)] + [
+            (bus_keys.all_claims(self.mission), (Claims,), False),
+            (bus_keys.gcs(self.mission, "plan"), (GcsPlan,), True),
+            (bus_keys.all_states(self.mission), (UavState,), False)]
+        pairs = [bus.inbox(k, types, wake=wake) for k, types, wake in keys]
         self._queues, self._subs = tuple(q for q, _ in pairs), [sub for _, sub in pairs]
+        self._waking = tuple(q for (q, _), (_, _, wake) in zip(pairs, keys) if wake)
         self._states_heard = True              # the all_states inbox is the last one, until the clock is known
         # woken by bus mail, not only by MAVLink: a collaboration round is several bus hops, and a
         # step that slept its whole poll_wait on the autopilot's socket would add that to each. (An
@@ -110,6 +114,7 @@ class VehicleAgent(AutopilotMission):
         self.flavor = None
         self.fsm: CollabFSM | None = None
         self._tap = None                       # swarmlink.record_fsm.FsmTap of self.fsm
+        self.outbox = Outbox(bus, self.mission)  # what the FSM sends (an AgentPool defers the record's part)
         self._finished: set[int] = set()
         self._edits: list = []                 # FSM actions waiting for the mission client
         self._op = None                        # running MissionClient operation
@@ -191,14 +196,16 @@ class VehicleAgent(AutopilotMission):
             pass
         return self.conn.receive(0.0)
 
-    def step(self, wait: float | None = None) -> None:
+    def step(self, wait: float | None = None, mail_only: bool = False) -> None:
+        """One iteration; mail_only (an AgentPool's step for bus mail): of the bus inboxes only those
+        that wake the agent, the periodic ones wait for its next full step (off a round's path)."""
         try:
-            self._step(self.poll_wait if wait is None else wait)
+            self._step(self.poll_wait if wait is None else wait, mail_only)
         finally:                # the FSM inputs of this step's decisions, after what they sent (one put)
-            if self._tap is not None:
-                self._tap.flush_due()
+            if not self.outbox.deferred:
+                self.outbox.flush()
 
-    def _step(self, wait: float) -> None:
+    def _step(self, wait: float, mail_only: bool = False) -> None:
         for msg in self._wait(wait):
             self.link.handle(msg, self.wall())
             for m in self.client.handle(msg, self.wall()):
@@ -213,7 +220,7 @@ class VehicleAgent(AutopilotMission):
                 log.log(logging.WARNING if not self.link_ok else logging.INFO, "agent %s: autopilot link %s",
                         self.uav, "lost" if not self.link_ok else "up")
         self._mission_ops()
-        for q in self._queues:
+        for q in (self._waking if mail_only else self._queues):
             while not q.empty():
                 _, m = q.get_nowait()
                 self._bus_message(m)
@@ -292,9 +299,11 @@ class VehicleAgent(AutopilotMission):
             sched = decode(items, self.p.origin)
         except MissionFormatError as e:
             log.warning("agent %s: mission is not slack-annotated (%s); collaboration off for it", self.uav, e)
+            self.outbox.flush()
             if self._tap is not None:
                 self._tap.flush()
             self.items, self.schedule, self.fsm, self._tap = items, None, None, None
+            self.outbox.tap = None
             return
         same = self.schedule is not None and [(v.target, v.meta.version) for v in sched.visits] == \
             [(v.target, v.meta.version) for v in self.schedule.visits]
@@ -309,9 +318,10 @@ class VehicleAgent(AutopilotMission):
         self.fsm = CollabFSM(self.uav, owned, self._estimate, self._fsm_config(), boot=uuid.uuid4().hex[:6],
                              passed=passed)
         from swarmlink.record_fsm import tap        # its inputs on uav/<id>/fsm, for `swarm replay --check`
+        self.outbox.flush()                          # the previous FSM's last transitions and inputs
         if self._tap is not None:
-            self._tap.flush()                        # the previous FSM's last inputs
-        self._tap = tap(self.fsm, self.bus, self.mission, self.wall, deferred=True)
+            self._tap.flush()
+        self._tap = self.outbox.tap = tap(self.fsm, self.bus, self.mission, self.wall, deferred=True)
         self._finished = {t for t, _ in passed}
         try:
             predict.warm(self.p, sched)
@@ -416,19 +426,11 @@ class VehicleAgent(AutopilotMission):
             log.warning("agent %s: %s", self.uav, e)
 
     def _act(self, out: list, now: float) -> None:
-        # what a peer waits for (offer, decline, award, ack) goes out before the transitions, which
-        # only the record reads: a round's latency is the sum of such hops
-        for m in sorted(out, key=lambda m: isinstance(m, Transition)):
-            if isinstance(m, (InsertWork, RemoveWork)):
-                self._edits.append(m)
-                continue
+        for m in out:
             if isinstance(m, Transition):
                 self.transitions.append(m)
                 log.info("agent %s: %s -> %s (%s) target %s %s", self.uav, m.source, m.dest, m.event, m.target, m.note)
-            try:
-                publish(self.bus, m, self.mission)      # a request or award: to each UAV it names too
-            except Exception as e:                              # a closed bus at shutdown
-                log.debug("agent %s: publish failed: %s", self.uav, e)
+        self._edits.extend(self.outbox.send(out))     # what a peer waits for first: see vehicle_agent.outbox
 
     def _publish_state(self, now: float) -> None:
         s = self.schedule
@@ -444,7 +446,7 @@ class VehicleAgent(AutopilotMission):
         try:
             self.bus.publish(bus_keys.uav_state(self.mission, self.uav), st, droppable=True)
             for key in topics(claims, self.mission):
-                self.bus.publish(key, claims, droppable=True)
+                self.bus.publish(key, claims, droppable=True, express=False)   # batched: nobody waits on it
         except Exception as e:
             log.debug("agent %s: publish failed: %s", self.uav, e)
 

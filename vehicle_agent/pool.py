@@ -28,8 +28,10 @@ import time
 from collections import deque
 from typing import TYPE_CHECKING, Any
 
+import zenoh
+
 from swarmlink import bus_messages
-from swarmlink.bus import Bus, Inbox
+from swarmlink.bus import Bus, Inbox, deliver_locally
 from swarmlink.bus_messages import DecodeError
 
 if TYPE_CHECKING:
@@ -55,6 +57,7 @@ class AgentPool:
         self.steps = 0
         self.sweeps = 0
         self._mailbox: deque = deque()
+        self._stepped: dict[int, Any] = {}            # agents stepped since the last _flush
         self._woken = False
         self._wake_r, self._wake_w = socket.socketpair()
         self._wake_r.setblocking(False)
@@ -68,14 +71,39 @@ class AgentPool:
         """Stop stepping this agent (its vehicle is lost); the caller stops it."""
         self.agents = [a for a in self.agents if a is not agent]
 
-    def _step(self, a: "VehicleAgent") -> None:
+    def _step(self, a: "VehicleAgent", mail_only: bool = False) -> None:
         self.steps += 1
+        self._stepped[id(a)] = a
         try:
-            a.step(0.0)
+            a.step(0.0, mail_only=mail_only)
         except Exception:
             self.errors += 1
             a.errors += 1
             log.exception("agent %s: step failed", a.uav)
+
+    def _serve_mail(self, registered: dict, stepped: set) -> None:
+        """Step every agent with mail, each once per batch of mail: one that is sent mail by an agent
+        stepped after it (a requester, its offers) is stepped again in the next batch, not at the
+        next sweep."""
+        while self._mailbox:
+            batch: dict[int, Any] = {}
+            while self._mailbox:
+                m = self._mailbox.popleft()
+                batch.setdefault(id(m), m)
+            for k, m in batch.items():
+                if k in registered:
+                    stepped.add(k)
+                    self._step(m, mail_only=True)
+
+    def _flush(self) -> None:
+        """Every mail served: what the stepped agents kept back (transitions, FSM inputs; see
+        vehicle_agent.outbox) goes out now, off the path of the round the mail was part of."""
+        stepped, self._stepped = self._stepped, {}
+        for a in stepped.values():
+            try:
+                a.outbox.flush()
+            except Exception:
+                log.exception("agent %s: flush failed", a.uav)
 
     def _mail(self, agent: "VehicleAgent") -> None:
         """A bus message reached this agent's inbox (called on a Zenoh thread): wake the pool."""
@@ -105,30 +133,32 @@ class AgentPool:
                     for a in agents:
                         if self._stop.is_set():        # stopping: leave the rest to stop()
                             break
+                        if self._mailbox:              # a round's messages before the timers
+                            self._serve_mail(registered, set())
                         self._step(a)
+                    self._flush()
                     continue
-                stepped = set()
-                for key, _ in sel.select(min(self.poll_wait if polled else self.period,
-                                             max(0.0, last_sweep + self.period - now))):
+                stepped: set[int] = set()
+                ready = sel.select(min(self.poll_wait if polled else self.period,
+                                       max(0.0, last_sweep + self.period - now)))
+                if any(key.data is None for key, _ in ready):   # the wake-up socket: agents with bus mail
+                    self._woken = False
+                    try:
+                        self._wake_r.recv(4096)
+                    except OSError:
+                        pass
+                for key, _ in ready:
+                    self._serve_mail(registered, stepped)      # a round's messages first, between the rest
                     a = key.data
-                    if a is None:                      # the wake-up socket: agents with bus mail
-                        self._woken = False
-                        try:
-                            self._wake_r.recv(4096)
-                        except OSError:
-                            pass
-                        while self._mailbox:
-                            m = self._mailbox.popleft()
-                            if id(m) in registered and id(m) not in stepped:
-                                stepped.add(id(m))
-                                self._step(m)
-                    elif id(a) in registered and id(a) not in stepped:
+                    if a is not None and id(a) in registered and id(a) not in stepped:
                         stepped.add(id(a))
                         self._step(a)
                 for a in polled:
                     if id(a) not in stepped and any(not q.empty() for q in getattr(a, "_queues", ())):
                         self._step(a)
+                self._flush()
         finally:
+            self._flush()
             sel.close()
 
     def _register(self, sel: selectors.BaseSelector, agents: list) -> tuple[dict[int, Any], list]:
@@ -138,6 +168,8 @@ class AgentPool:
         out, polled = {}, []
         for a in agents:
             out[id(a)] = a
+            if getattr(a, "outbox", None) is not None:
+                a.outbox.deferred = True               # flushed by _flush, once the pool's mail is served
             if isinstance(getattr(a, "bus", None), SharedBus):
                 a.bus.on_mail = lambda _bus, a=a: self._mail(a)
             else:
@@ -167,9 +199,10 @@ class AgentPool:
 class _Reg:
     """One inbox of one agent; `close()` takes it out of the fan-out (the agent's Subscription)."""
 
-    def __init__(self, shared: "SharedInboxes", group: str, chunk: str | None, q: queue.Queue, types, bus: Bus):
+    def __init__(self, shared: "SharedInboxes", group: str, chunk: str | None, q: queue.Queue, types, bus: Bus,
+                 wake: bool = True):
         self.shared, self.group, self.chunk, self.q, self.types, self.bus = shared, group, chunk, q, types, bus
-        self.key_expr = group
+        self.key_expr, self.wake = group, wake
 
     def deliver(self, key: str, msg: Any) -> None:
         if self.types is not None and not isinstance(msg, self.types):
@@ -179,7 +212,7 @@ class _Reg:
         except queue.Full:
             self.bus._count("dropped_in")
             return
-        if self.bus.on_mail is not None:
+        if self.wake and self.bus.on_mail is not None:
             self.bus.on_mail(self.bus)
 
     def close(self) -> None:
@@ -201,23 +234,24 @@ class SharedInboxes:
         self.session = session
         self._bus = Bus(session, owns_session=False, name=name)
         self._lock = threading.Lock()
-        self._groups: dict[str, dict] = {}            # key expr -> {"sub", "index", "regs": {chunk|None: [reg]}}
+        self._groups: dict[str, dict] = {}            # key expr -> {"sub", "index", "regs": {chunk|None: [reg]}, "ke"}
         self.samples = 0
         self.malformed = 0
+        deliver_locally(session, self.deliver_local)   # this session's own puts: see deliver_local
 
     def bus(self, name: str) -> "SharedBus":
         return SharedBus(self, name)
 
-    def register(self, key_expr: str, types, q: queue.Queue, bus: Bus) -> _Reg:
+    def register(self, key_expr: str, types, q: queue.Queue, bus: Bus, wake: bool = True) -> _Reg:
         fam = _family(key_expr)
         group, index, chunk = fam if fam else (key_expr, -1, None)
-        reg = _Reg(self, group, chunk, q, types, bus)
+        reg = _Reg(self, group, chunk, q, types, bus, wake)
         with self._lock:
             g = self._groups.get(group)
             if g is None:
-                g = self._groups[group] = {"sub": None, "index": index, "regs": {}}
+                g = self._groups[group] = {"sub": None, "index": index, "regs": {}, "ke": zenoh.KeyExpr(group)}
                 g["sub"] = self._bus.subscribe_raw(group, lambda key, data, g=g: self._sample(g, key, data),
-                                                   lossy=False)
+                                                   lossy=False, remote_only=True)
             g["regs"].setdefault(chunk, []).append(reg)
         return reg
 
@@ -253,7 +287,16 @@ class SharedInboxes:
         for reg in list(regs):
             reg.deliver(key, msg)
 
+    def deliver_local(self, key: str, data: bytes) -> None:
+        """A put of any Bus on this session, to the inboxes here it matches, in the sender's own
+        thread (see swarmlink.bus.deliver_locally): our subscribers take only remote samples."""
+        k = zenoh.KeyExpr(key)
+        for g in list(self._groups.values()):
+            if g["ke"].intersects(k):
+                self._sample(g, key, data)
+
     def close(self) -> None:
+        deliver_locally(self.session, None)
         self._bus.close()
         with self._lock:
             self._groups.clear()
@@ -269,11 +312,11 @@ class SharedBus(Bus):
         self.on_mail = None                            # fn(bus) after a message reached one of its inboxes
 
     def inbox(self, key_expr: str, types: tuple[type, ...] | None = None,
-              maxsize: int = 10000) -> tuple[Inbox, _Reg]:
+              maxsize: int = 10000, *, wake: bool = True) -> tuple[Inbox, _Reg]:
         if self._closed:
             raise RuntimeError("bus is closed")
         q = Inbox(maxsize)                             # SimpleQueue-based: every peer's claims pass here
-        reg = self._shared.register(key_expr, types, q, self)
+        reg = self._shared.register(key_expr, types, q, self, wake)
         self._regs.append(reg)
         return q, reg
 

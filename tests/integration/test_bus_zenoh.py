@@ -154,6 +154,13 @@ def test_router_mode_and_clients(tmp_path):
             time.sleep(0.05)
         key, msg = q.get(timeout=1)
         assert key == "swarm/m/collab/request/1-1" and msg == req
+        woke = []
+        b.on_mail = woke.append                  # periodic state read at the next step wakes nobody
+        quiet, _ = b.inbox(K.collab(mission="m", kind="done"), types=(M.CollabRequest,), wake=False)
+        while quiet.empty() and time.monotonic() < end:
+            a.publish(K.collab("m", "done", "1-1"), req)
+            time.sleep(0.05)
+        assert quiet.get(timeout=1)[1] == req and woke == []
 
 
 def test_config_errors_are_clear():

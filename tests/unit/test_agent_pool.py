@@ -65,7 +65,7 @@ def test_each_agent_gets_its_own_and_the_shared_messages_from_one_subscriber_per
 
 
 class FakeAgent:
-    """What the pool needs of a VehicleAgent: step(wait), its connection's socket, its bus and queues."""
+    """What the pool needs of a VehicleAgent: step(wait, mail_only), its connection's socket, its bus and queues."""
 
     class _Conn:
         def __init__(self, sock):
@@ -80,7 +80,7 @@ class FakeAgent:
         q, _ = bus.inbox(K.collab_inbox("m", uav))
         self._queues = (q,)
 
-    def step(self, wait):
+    def step(self, wait, mail_only=False):
         self.steps += 1
         try:
             while self.sock.recv(2048):
@@ -113,4 +113,100 @@ def test_pool_steps_an_agent_on_its_socket_and_on_its_mail_not_otherwise(hub):
         pool.stop()
         for a in agents:
             a.bus.close()
+        shared.close()
+
+
+@pytest.fixture
+def hub_at():
+    session, cfg = open_hub()
+    yield session, cfg.endpoint
+    session.close()
+
+
+def test_puts_on_the_shared_session_reach_its_inboxes_in_the_senders_thread_once_and_remote_ones_too(hub_at):
+    """In-process hops skip Zenoh's delivery thread (SharedInboxes subscribes remote-only, every Bus on
+    the session hands its puts over itself); a sample from another session still comes through Zenoh."""
+    from swarmlink.bus_config import BusConfig, open_session
+
+    hub, endpoint = hub_at
+    shared, gcs = SharedInboxes(hub), Bus(hub, owns_session=False, name="gcs")
+    a1, a2 = shared.bus("agent-1"), shared.bus("agent-2")
+    inbox2, _ = a2.inbox(K.collab_inbox("m", 2))
+    claims1, _ = a1.inbox(K.all_claims("m"), wake=False)
+    woken = []
+    a2.on_mail = woken.append
+    a1.on_mail = woken.append
+    offer = UavState(uav=1, time=1.0, position=(0.0, 0.0, 0.0), mode="normal")
+    a1.publish(K.collab_to("m", 2, "offer", "1.a.1", 1), offer)
+    assert [m for _, m in drain(inbox2)] == [offer] and woken == [a2]       # already there: no wait
+    gcs.publish(K.collab_to("m", 2, "ack", "1.a.1", 1), offer)             # a plain Bus on the session too
+    assert [m for _, m in drain(inbox2)] == [offer]
+    a2.publish(K.uav_claims("m", 2), offer)
+    assert claims1.qsize() == 1 and woken == [a2, a2]                       # queued, woke nobody
+
+    other = Bus(open_session(BusConfig.client(endpoint)), name="remote")
+    try:
+        probe = UavState(uav=9, time=2.0, position=(0.0, 0.0, 0.0), mode="normal")
+        assert wait_until(lambda: (other.publish(K.collab_to("m", 2, "ack", "9.a.1", 9), probe),
+                                   inbox2.qsize() > 0)[1])                  # the hub routes to us now
+        time.sleep(0.2)
+        assert {m for _, m in drain(inbox2)} == {probe}
+        other.publish(K.collab_to("m", 2, "ack", "9.a.2", 9), offer)
+        assert wait_until(lambda: inbox2.qsize() > 0)
+        gcs.publish(K.collab_to("m", 2, "ack", "1.a.2", 1), probe)
+        time.sleep(0.2)
+        assert [m for _, m in drain(inbox2)] == [offer, probe]               # each once
+    finally:
+        other.close()
+    for b in (a1, a2):
+        b.close()
+    shared.close()
+
+
+
+class ChatAgent(FakeAgent):
+    """Answers every message in its inbox with one to `peer`, and records how the pool stepped it."""
+
+    class _Outbox:
+        def __init__(self):
+            self.deferred, self.flushes = False, 0
+
+        def flush(self):
+            self.flushes += 1
+
+    def __init__(self, uav, bus, peer, replies):
+        super().__init__(uav, bus)
+        self.peer, self.replies, self.heard, self.modes = peer, replies, [], []
+        self.outbox = self._Outbox()
+
+    def step(self, wait, mail_only=False):
+        self.steps += 1
+        self.modes.append(mail_only)
+        for _, m in drain(self._queues[0]):
+            self.heard.append(m.time)
+            if m.time < self.replies:
+                self.bus.publish(K.collab_to("m", self.peer, "ack", "1.a.1", self.uav),
+                                 UavState(uav=self.uav, time=m.time + 1, position=(0, 0, 0), mode="normal"))
+
+
+def test_pool_steps_again_an_agent_its_mail_reached_after_its_step_and_flushes_what_they_kept_back(hub):
+    """A conversation between two agents of one pool runs to its end on one wake-up (no sweep in
+    between: period 1 h): a requester answered by a peer stepped after it is stepped again."""
+    shared, gcs = SharedInboxes(hub), Bus(hub, owns_session=False, name="gcs")
+    a = ChatAgent(1, shared.bus("agent-1"), 2, replies=5)
+    b = ChatAgent(2, shared.bus("agent-2"), 1, replies=5)
+    pool = AgentPool([a, b], period=3600.0).start()
+    try:
+        assert wait_until(lambda: pool.sweeps == 1 and a.steps == 1 and b.steps == 1)
+        assert a.outbox.deferred and b.outbox.deferred and a.outbox.flushes >= 1
+        gcs.publish(K.collab_to("m", 1, "ack", "0.a.1", 0), UavState(uav=0, time=0.0, position=(0, 0, 0),
+                                                                      mode="normal"))
+        assert wait_until(lambda: len(a.heard) + len(b.heard) == 6)
+        assert a.heard == [0.0, 2.0, 4.0] and b.heard == [1.0, 3.0, 5.0] and pool.sweeps == 1
+        assert all(a.modes[1:]) and all(b.modes[1:])      # stepped for mail: mail_only
+        assert wait_until(lambda: a.outbox.flushes >= 2 and b.outbox.flushes >= 2)
+    finally:
+        pool.stop()
+        for x in (a, b):
+            x.bus.close()
         shared.close()

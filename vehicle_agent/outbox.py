@@ -1,0 +1,50 @@
+"""What an agent's collaboration FSM sends, and when.
+
+A collaboration round is a chain of bus hops (request -> offers -> award -> acknowledgement), and
+past 16 vehicles the agents answering it share one thread (vehicle_agent.pool.AgentPool): whatever
+one agent spends on what nobody waits for - the transitions it publishes for the record, its
+FSM-input batch (swarmlink.record_fsm) - delays the next agent's answer. So an Outbox puts the
+protocol messages on the bus at once and, when `deferred`, keeps the rest until `flush()`, which
+the pool calls once every agent's mail is served; a standalone agent flushes after each step.
+InsertWork and RemoveWork are the agent's own business (its mission client): handed back."""
+from __future__ import annotations
+
+import logging
+from typing import Any
+
+from swarmlink.collab_messages import Transition, publish
+from vehicle_agent.collab_types import InsertWork, RemoveWork
+
+log = logging.getLogger("vehicle_agent")
+
+
+class Outbox:
+    def __init__(self, bus: Any, mission: str, tap: Any = None, deferred: bool = False):
+        self.bus, self.mission, self.tap, self.deferred = bus, mission, tap, deferred
+        self._later: list = []
+
+    def send(self, out: list) -> list:
+        """Publish the FSM's actions `out` (peers' first, transitions last); return the local ones."""
+        local = []
+        for m in sorted(out, key=lambda m: isinstance(m, Transition)):
+            if isinstance(m, (InsertWork, RemoveWork)):
+                local.append(m)
+            elif self.deferred and isinstance(m, Transition):
+                self._later.append(m)
+            else:
+                self._put(m)
+        return local
+
+    def flush(self) -> None:
+        """What was kept back: the transitions, then the FSM inputs that led to them (one put)."""
+        later, self._later = self._later, []
+        for m in later:
+            self._put(m)
+        if self.tap is not None:
+            self.tap.flush_due()
+
+    def _put(self, m: Any) -> None:
+        try:
+            publish(self.bus, m, self.mission)      # a request or award: to each UAV it names too
+        except Exception as e:                      # a closed bus at shutdown
+            log.debug("outbox %s: publish failed: %s", self.mission, e)
