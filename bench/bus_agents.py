@@ -100,25 +100,21 @@ class BenchAgent:
         keys = [(k, "/done/" not in k) for k in (K.collab_agent(MISSION, uav) if addressed else (K.collab_all(MISSION),))]
         if claims:
             keys.append((K.all_claims(MISSION), False))
-        self._queues = [bus.inbox(k, COLLAB_TYPES, wake=w)[0] for k, w in keys]
-        self._waking = [q for q, (_, w) in zip(self._queues, keys) if w]
         self.local = Inbox()                     # the bench's own input (agent 1's forecast), then a wake-up
+        queues = [bus.inbox(k, COLLAB_TYPES, wake=w)[0] for k, w in keys]
+        self._queues = [self.local] + queues     # (a pool looks into these for agents on a plain Bus)
+        self._waking = [self.local] + [q for q, (_, w) in zip(queues, keys) if w]
         self.reach = reach(uav)
         self._flying: list = []                  # (done at, target)
         self._last_claims = time.monotonic() - 0.5 * (uav * 7919 % 1000) / 1000   # phases spread, as agents' are
 
     def inject(self, event) -> None:
-        self.local.put_nowait(event)
+        self.local.put_nowait(("", event))
         if self.bus.on_mail is not None:
             self.bus.on_mail(self.bus)
 
     def step(self, wait: float = 0.0, mail_only: bool = False) -> None:
         fsm = self.fsm
-        while not self.local.empty():
-            ev = self.local.get_nowait()
-            self._act(fsm.handle(ev, time.monotonic()))
-            if isinstance(ev, Forecast):
-                self.asked = len(fsm._req.to) if fsm._req is not None else 0
         for q in (self._waking if mail_only else self._queues):        # as the agent's step
             while not q.empty():
                 _, msg = q.get_nowait()
@@ -129,6 +125,8 @@ class BenchAgent:
                     out = fsm.handle(msg, now)
                 except Exception:
                     continue
+                if isinstance(msg, Forecast):
+                    self.asked = len(fsm._req.to) if fsm._req is not None else 0
                 self._act(out)
         now = time.monotonic()
         while self._flying and self._flying[0][0] <= now:

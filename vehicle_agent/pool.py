@@ -45,8 +45,8 @@ class AgentPool:
     """agents: VehicleAgent objects (not started); `start()` runs them, `stop()` stops them all.
 
     period: wall s between two steps of an agent that hears nothing (its timers: heartbeat, mission
-    retries, the FSM's polls). Agents on a SharedBus are woken by their bus mail; those on a plain
-    Bus have their inboxes looked at every `poll_wait` s (which bounds their bus latency)."""
+    retries, the FSM's polls). Agents are woken by their bus mail (Bus.on_mail); those on something
+    else have their inboxes looked at every `poll_wait` s (which bounds their bus latency)."""
 
     def __init__(self, agents: list["VehicleAgent"], poll_wait: float = 0.005, period: float = 0.05,
                  clock=time.monotonic):
@@ -101,7 +101,8 @@ class AgentPool:
         stepped, self._stepped = self._stepped, {}
         for a in stepped.values():
             try:
-                a.outbox.flush()
+                if getattr(a, "outbox", None) is not None:
+                    a.outbox.flush()
             except Exception:
                 log.exception("agent %s: flush failed", a.uav)
 
@@ -154,7 +155,7 @@ class AgentPool:
                         stepped.add(id(a))
                         self._step(a)
                 for a in polled:
-                    if id(a) not in stepped and any(not q.empty() for q in getattr(a, "_queues", ())):
+                    if id(a) not in stepped and any(not q.empty() for q in getattr(a, "_waking", getattr(a, "_queues", ()))):
                         self._step(a)
                 self._flush()
         finally:
@@ -165,13 +166,15 @@ class AgentPool:
         for key in list(sel.get_map().values()):
             if key.data is not None:
                 sel.unregister(key.fileobj)
-        out, polled = {}, []
+        out, polled, on_bus = {}, [], {}
         for a in agents:
             out[id(a)] = a
             if getattr(a, "outbox", None) is not None:
                 a.outbox.deferred = True               # flushed by _flush, once the pool's mail is served
             if isinstance(getattr(a, "bus", None), SharedBus):
                 a.bus.on_mail = lambda _bus, a=a: self._mail(a)
+            elif isinstance(getattr(a, "bus", None), Bus):  # a plain Bus, maybe several agents': all of them
+                on_bus.setdefault(id(a.bus), (a.bus, []))[1].append(a)
             else:
                 polled.append(a)
             try:
@@ -180,6 +183,8 @@ class AgentPool:
                     sel.register(fd, selectors.EVENT_READ, a)
             except (AttributeError, ValueError, KeyError, OSError):
                 pass                                   # no socket to watch: the sweep steps it
+        for bus, mine in on_bus.values():
+            bus.on_mail = lambda _bus, mine=tuple(mine): [self._mail(a) for a in mine]
         return out, polled
 
     def stop(self, timeout: float = 5.0) -> None:
