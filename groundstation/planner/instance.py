@@ -67,7 +67,7 @@ class Instance:
         """Flight-time rows for UAV m as compact Python arrays (fast scalar access in the annealer)."""
         k = ("fly", int(self.uav_type[m]))
         if k not in self._rows:
-            self._rows[k] = [array("d", r) for r in self.fly[self.uav_type[m]]]
+            self._rows[k] = [array("d", r.tobytes()) for r in self.fly[self.uav_type[m]]]
         return self._rows[k]
 
     def deadline_list(self) -> list[float]:
@@ -77,7 +77,7 @@ class Instance:
 
     def dist_rows(self) -> list:
         if "dist" not in self._rows:
-            self._rows["dist"] = [array("d", r) for r in self.dist]
+            self._rows["dist"] = [array("d", r.tobytes()) for r in self.dist]
         return self._rows["dist"]
 
     def path(self, a: int, b: int) -> tuple:
@@ -93,7 +93,9 @@ def build(scenario: Scenario, margin: float = DEFAULT_MARGIN, uav_starts: dict[i
     uids = tuple(u.id for u in scenario.uavs) if uav_ids is None else tuple(uav_ids)
     tids = tuple(t.id for t in scenario.targets) if target_ids is None else tuple(target_ids)
     starts = dict(uav_starts or {})
-    tpos = [scenario.target(t).position for t in tids]
+    by_id = {t.id: t for t in scenario.targets}
+    tgt = [by_id[t] if t in by_id else scenario.target(t) for t in tids]   # (the latter: its KeyError)
+    tpos = [t.position for t in tgt]
     spos = [tuple(starts.get(u, scenario.uav(u).start)) for u in uids]
     pos = np.array(tpos + spos, dtype=float).reshape(-1, 3)
     n, m = len(tids), len(uids)
@@ -122,15 +124,16 @@ def build(scenario: Scenario, margin: float = DEFAULT_MARGIN, uav_starts: dict[i
     k = min(FLEX_K, max(n - 1, 0))
     setc: list[list[int]] = []
     cand: list[list[int]] = [[] for _ in range(n)]
+    d = dist[:n, :n] + dist[:n, :n].T          # symmetric anyway; robust to rounding
+    np.fill_diagonal(d, np.inf)
+    near = np.argsort(d, axis=1, kind="stable")[:, :k].tolist() if k else [[] for _ in range(n)]
     for a in range(n):
-        d = dist[a, :n] + dist[:n, a]          # symmetric anyway; robust to rounding
-        d[a] = np.inf
-        setc.append([int(x) for x in np.argsort(d, kind="stable")[:k]] if k else [])
-        for x in setc[-1]:
+        setc.append(near[a])
+        for x in near[a]:
             cand[x].append(a)
     return Instance(
         scenario=scenario, target_ids=tids, uav_ids=uids, pos=pos,
-        deadline=np.array([scenario.target(t).deadline for t in tids], dtype=float),
+        deadline=np.array([t.deadline for t in tgt], dtype=float),
         work=np.array([t.work_time for t in types], dtype=float),
         detect=np.array([t.detect for t in types], dtype=float),
         handle=np.array([t.handle for t in types], dtype=float),
