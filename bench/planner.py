@@ -12,6 +12,7 @@ UAV type's flight time (swarmlink.flightmodel) plus its detect+handle+assess tim
 arc duration, deadlines as time-window ends, open routes (a free arc to a dummy end depot);
 integers in centimetres / centiseconds, rounded up so an anchor's feasible plan is feasible for
 us. Every solution, ours or theirs, is then scored by our evaluator (true distance, deadlines).
+Our `sa` runs through plan(scenario): its time limit and runtime cover building the instance too.
 Also: our `milp` against brute-force enumeration on tiny instances.
 """
 from __future__ import annotations
@@ -29,7 +30,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from groundstation.planner import build, evaluate, solve  # noqa: E402
+from groundstation.planner import build, evaluate, plan, solve  # noqa: E402
 from groundstation.planner.listsched import earliest_finish  # noqa: E402
 
 SCALE = 100
@@ -168,9 +169,9 @@ def main() -> None:
         except Exception as e:  # pragma: no cover - report, do not hide
             print(f"  ortools failed: {e}", file=sys.stderr)
         for s in (int(x) for x in args.seeds.split(",")):
-            t = time.perf_counter()
-            p = solve(inst, objective="distance", solver="sa", seed=s, time_limit=budget)
-            rows.append((f"sa/{s}", p, time.perf_counter() - t + tb))
+            t = time.perf_counter()      # plan(): the budget covers building the instance too
+            p = plan(sc, objective="distance", solver="sa", seed=s, time_limit=budget)
+            rows.append((f"sa/{s}", p, time.perf_counter() - t))
         rows.append(("greedy", evaluate(inst, earliest_finish(inst), with_paths=False), 0.0))
         ref = rows[0][1].total_distance if rows[0][1].feasible else None
         for name, q, rt_s in rows:
@@ -181,6 +182,9 @@ def main() -> None:
             print(f"{sc.mission.name:>10} {name:>8} {budget:6.1f} {str(q.feasible):>8} {q.total_distance:11.1f} "
                   f"{ratio} {q.makespan:9.1f} {rt_s:8.2f}")
         ours = [q for name, q, _ in rows if name.startswith("sa/")]
+        walls = [w for name, _, w in rows if name.startswith("sa/")]
+        print(f"{sc.mission.name:>10} {'sa wall':>8} build {tb:.2f} s (pyvrp's instance), plan() total "
+              f"{min(walls):.2f}-{max(walls):.2f} s for a {budget:.0f} s limit")
         if ref and ours:       # the issue's target: every seed within 2% of PyVRP, every deadline met
             worst = max(q.total_distance for q in ours) / ref
             print(f"{sc.mission.name:>10} {'worst sa':>8} ratio {worst:.4f}, all feasible: "

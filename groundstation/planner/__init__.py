@@ -36,15 +36,19 @@ def default_budget(n_targets: int, solver: str = "sa") -> float:
 def plan(scenario: Scenario, objective: str = "time", solver: str = "sa", seed: int = 0,
          time_limit: float | None = None, alpha: float = 1.0, beta: float = DEFAULT_BETA,
          gamma: float = DEFAULT_GAMMA, max_iter: int | None = None) -> Plan:
-    """Plan `scenario` from mission start. `max_iter` bounds the annealer (deterministic runs)."""
+    """Plan `scenario` from mission start. `max_iter` bounds the annealer (deterministic runs);
+    `time_limit` covers the whole call, building the instance included (the solver gets the rest)."""
+    started = time.perf_counter()
     return solve(build(scenario), objective=objective, solver=solver, seed=seed, time_limit=time_limit,
-                 alpha=alpha, beta=beta, gamma=gamma, max_iter=max_iter)
+                 alpha=alpha, beta=beta, gamma=gamma, max_iter=max_iter, started=started)
 
 
 def solve(inst: Instance, objective: str = "time", solver: str = "sa", seed: int = 0,
           time_limit: float | None = None, alpha: float = 1.0, beta: float = DEFAULT_BETA,
           gamma: float = DEFAULT_GAMMA, max_iter: int | None = None, init: list[list[int]] | None = None,
-          unassigned: tuple[int, ...] = ()) -> Plan:
+          unassigned: tuple[int, ...] = (), started: float | None = None) -> Plan:
+    """Solve `inst`. `started`: the time.perf_counter() reading the time limit (and runtime_s)
+    counts from, default now (plan() passes the moment before it built the instance)."""
     if objective not in OBJECTIVES:
         raise ValueError(f"unknown objective {objective!r} (choose from {', '.join(OBJECTIVES)})")
     if solver not in SOLVERS:
@@ -52,7 +56,8 @@ def solve(inst: Instance, objective: str = "time", solver: str = "sa", seed: int
     if time_limit is not None and time_limit <= 0:
         raise ValueError(f"time limit must be positive, got {time_limit}")
     kw = dict(objective=objective, alpha=alpha, beta=beta, gamma=gamma, seed=seed, unassigned=unassigned)
-    t0 = time.perf_counter()
+    t0 = time.perf_counter() if started is None else started
+    left = lambda limit: max(0.01, limit - (time.perf_counter() - t0))  # noqa: E731 - budget still unspent
     if inst.m == 0:
         raise InfeasibleError("no UAV available to fly the targets")
     if solver == "list":
@@ -63,7 +68,7 @@ def solve(inst: Instance, objective: str = "time", solver: str = "sa", seed: int
     if solver == "milp":
         from groundstation.planner.milp import solve_milp
         limit = time_limit if time_limit is not None else default_budget(inst.n, "milp")
-        res = solve_milp(inst, objective, alpha=alpha, beta=beta, gamma=gamma, time_limit=limit)
+        res = solve_milp(inst, objective, alpha=alpha, beta=beta, gamma=gamma, time_limit=left(limit))
         return evaluate(inst, res.routes, res.waits, solver="milp", runtime_s=time.perf_counter() - t0,
                         gap=res.gap, status=res.status, iterations=res.nodes, best_at=0, **kw)
     from groundstation.planner.anneal import Annealer
@@ -74,7 +79,7 @@ def solve(inst: Instance, objective: str = "time", solver: str = "sa", seed: int
     start = min(starts, key=lambda r: ann_key(ann, r))
     if objective == "distance" and inst.n >= 2:
         return _ruin_recreate(inst, ann, start, limit, max_iter, t0, kw)
-    res = ann.run(start, time_limit=limit if max_iter is None else None, max_iter=max_iter)
+    res = ann.run(start, time_limit=left(limit) if max_iter is None else None, max_iter=max_iter)
     return evaluate(inst, res.routes, res.waits, solver="sa", runtime_s=time.perf_counter() - t0,
                     iterations=res.iterations, best_at=res.best_at, status="heuristic" if res.key[0] == 0
                     else "late", **kw)

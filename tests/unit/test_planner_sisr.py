@@ -95,3 +95,15 @@ def test_state_after_accepted_and_undone_steps_equals_a_fresh_load(end):
     assert sorted(x for r in rr.routes for x in r) == list(range(inst.n))
     assert (rr.I == fresh.I).all()
     assert rr.F == pytest.approx(fresh.F, abs=1e-6)
+
+
+def test_the_time_limit_counts_from_started():
+    """plan() passes the moment before it built the instance: a budget already spent still
+    yields a checked plan (the start plan), and runtime_s counts from that moment."""
+    import time
+    from groundstation.planner import solve
+    sc = make(20, 2, 1)
+    inst = build(sc)
+    p = solve(inst, objective="distance", seed=0, time_limit=1.0, started=time.perf_counter() - 100.0)
+    check(p, sc)
+    assert p.runtime_s >= 100.0
