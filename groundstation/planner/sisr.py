@@ -42,10 +42,10 @@ TAIL_P = 0.1           # share of iterations that exchange two routes' tails (2-
 EMPTY_P = 0.15         # share of iterations that empty a short route into the others
 ADAPT_EVERY = 50       # iterations between updates of the warp price lam
 FEASIBLE_SHARE = 0.5   # target share of visited plans without warp
-T0_REL, TF_REL = 1.0, 0.01    # temperatures, relative to the mean nearest-neighbour distance
+T0_REL, TF_REL = 3.0, 0.03    # temperatures, relative to the mean nearest-neighbour distance
 LANES = 4              # searches run side by side at first (see run)
 LANE_SHARE = 0.3       # share of the budget they share before the best goes on alone
-WINNERS = 0.0          # if > 0: every such share of the budget the worst lane restarts as the best
+DESCENT_END = 1
 BLINKS = 1 << 16       # pre-drawn blink flags; each pricing reads a slice at a random offset
 
 # rows of the per-slot state arrays
@@ -78,7 +78,7 @@ class RuinRecreate:
         self.S = S
         self.rng = random.Random(seed)
         nrng = np.random.default_rng(seed)
-        self.blink = nrng.random(BLINKS + S) < BLINK
+        self.blink = np.where(nrng.random(BLINKS + S) < BLINK, np.inf, 0.0)   # added to a price
         self.dl = inst.deadline + TOL
         types = inst.fly.shape[0]
         self.utype = inst.uav_type.astype(int)
@@ -228,7 +228,7 @@ class RuinRecreate:
         skipped with probability BLINK)."""
         cost = self._price(c, lam)
         o = int(self.rng.random() * BLINKS)
-        cost[self.blink[o:o + self.S]] = np.inf
+        cost += self.blink[o:o + self.S]
         k = int(cost.argmin())
         if not math.isfinite(cost[k]):                 # every place blinked: take the best anyway
             cost = self._price(c, lam)
@@ -359,6 +359,14 @@ class RuinRecreate:
         self._refresh(a_m)
         self._refresh(b_m)
 
+    def _polish(self) -> None:
+        """Descend from the best plan (single relocations until none gains); keep it if on time."""
+        from groundstation.planner.descent import descend
+        self.load(self.best_routes)
+        if descend(self) > 0.0 and float(self.rwarp.sum()) == 0.0:
+            self.best_routes = [r[:] for r in self.routes]
+            self.best_key = (False, float(self.rdist.sum()))
+
     # -- main loop -----------------------------------------------------------------------------
     def fork(self, seed: int) -> "RuinRecreate":
         """A second search on the same instance: shares the read-only tables, owns its state."""
@@ -423,10 +431,9 @@ class RuinRecreate:
     def run(self, routes: list[list[int]], time_limit: float | None = 5.0, max_iter: int | None = None,
             lanes: int | None = None, clock: Callable[[], float] = time.perf_counter) -> Result:
         """Anneal from `routes`; stops at `time_limit` s or after `max_iter` steps in all. For the
-        first LANE_SHARE of the budget `lanes` searches (seeded apart) take turns (with WINNERS
-        > 0, every WINNERS share of it the lane with the worst best plan restarts from the state of
-        the lane with the best one, "go with the winners"); then the best lane goes on alone. The best
-        plan without warp (every deadline met) is returned, else the least-warped one."""
+        first LANE_SHARE of the budget `lanes` searches (seeded apart) take turns; then the best
+        lane goes on alone. The best plan without warp (every deadline met) is returned, else
+        the least-warped one, after a greedy descent (descent.py)."""
         self._start(routes)
         if self.n < 2 and self.Wt == 0.0:
             return Result(self.best_routes, self.D, 0, 0, True)
@@ -434,7 +441,7 @@ class RuinRecreate:
         pool = [self] + [self.fork(self.rng.getrandbits(31)) for _ in range(max(1, lanes) - 1)]
         t0, tf = T0_REL * self.scale, TF_REL * self.scale
         start = clock()
-        it, next_cull = 0, WINNERS
+        it = 0
         while True:
             if max_iter is not None:
                 if it >= max_iter:
@@ -446,13 +453,11 @@ class RuinRecreate:
                     break
             if len(pool) > 1 and frac >= LANE_SHARE:
                 pool = [min(pool, key=lambda x: x.best_key)]
-            elif len(pool) > 1 and WINNERS and frac >= next_cull:
-                next_cull += WINNERS
-                pool.sort(key=lambda x: x.best_key)      # the worst lane restarts from the best's
-                pool[-1] = pool[0].fork(self.rng.getrandbits(31))   # current state
             temp = t0 * (tf / t0) ** frac
             for lane in pool:
                 it += 1
                 lane._step(temp, it)
         win = min(pool, key=lambda x: x.best_key)
+        if DESCENT_END and not win.best_key[0]:
+            win._polish()
         return Result(win.best_routes, win.best_key[1], it, win.best_at, not win.best_key[0])
