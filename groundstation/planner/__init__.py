@@ -100,7 +100,7 @@ def _ruin_recreate(inst: Instance, ann, start: list[list[int]], limit: float, ma
         warm = ann.run(start, time_limit=left(WARM), restarts=0)
         res = rr.run(warm.routes, time_limit=left(1.0 - POLISH))
         ann.t0_scale = 0.02                      # the polish is a near-greedy descent
-        pol = ann.run(res.routes, time_limit=left(1.0), restarts=0)
+        pol = ann.run(res.routes, time_limit=max(0.01, left(1.0) - EVAL_S * inst.n), restarts=0)
     else:
         warm = ann.run(start, time_limit=None, max_iter=max(1, int(max_iter * WARM)), restarts=0)
         res = rr.run(warm.routes, time_limit=None, max_iter=max(1, max_iter // SISR_MOVES))
@@ -115,6 +115,7 @@ def _ruin_recreate(inst: Instance, ann, start: list[list[int]], limit: float, ma
                     iterations=sum(its), best_at=best_at, status="heuristic" if pol.key[0] == 0 else "late", **kw)
 
 
+EVAL_S = 5e-5   # s per target kept for the final evaluation (with paths: ~36 ms at 1000 targets)
 WARM, POLISH = 0.02, 0.02   # measured: at 200 and 1000 targets neither phase improves on SISR's plans
 
 

@@ -8,7 +8,8 @@ every place (`RuinRecreate._price`), so a pass over 200 targets takes ~20 ms.
 """
 from __future__ import annotations
 
-from typing import Iterable
+import time
+from typing import Callable, Iterable
 
 LAM = 1e6          # warp price while descending: a move that breaks a deadline never pays
 GAIN = 1e-6        # m: smaller gains are rounding
@@ -41,14 +42,17 @@ def relocate(rr, c: int, lam: float = LAM) -> float:
     return 0.0
 
 
-def descend(rr, targets: Iterable[int] | None = None, lam: float = LAM, passes: int = 8) -> float:
-    """Relocation passes over `targets` (default: all) until a pass moves none; the targets a
-    move touched are tried again next pass. Returns the total gain."""
+def descend(rr, targets: Iterable[int] | None = None, lam: float = LAM, passes: int = 8,
+            until: float | None = None, clock: Callable[[], float] = time.perf_counter) -> float:
+    """Relocation passes over `targets` (default: all) until a pass moves none (targets given:
+    the next pass tries the moved ones again), or the clock reads `until`. Returns the gain."""
     todo = list(range(rr.n)) if targets is None else list(dict.fromkeys(targets))
     total = 0.0
     for _ in range(passes):
         moved = []
         for c in todo:
+            if until is not None and clock() >= until:
+                return total
             g = relocate(rr, c, lam)
             if g > 0.0:
                 total += g

@@ -45,7 +45,7 @@ FEASIBLE_SHARE = 0.5   # target share of visited plans without warp
 T0_REL, TF_REL = 3.0, 0.03    # temperatures, relative to the mean nearest-neighbour distance
 LANES = 4              # searches run side by side at first (see run)
 LANE_SHARE = 0.3       # share of the budget they share before the best goes on alone
-DESCENT_END = 1
+DESCENT = 0.03         # share of a time budget left for the final descent (descent.py)
 BLINKS = 1 << 16       # pre-drawn blink flags; each pricing reads a slice at a random offset
 
 # rows of the per-slot state arrays
@@ -359,11 +359,12 @@ class RuinRecreate:
         self._refresh(a_m)
         self._refresh(b_m)
 
-    def _polish(self) -> None:
-        """Descend from the best plan (single relocations until none gains); keep it if on time."""
+    def _polish(self, until: float | None, clock: Callable[[], float]) -> None:
+        """Descend from the best plan (single relocations until none gains, or the clock reads
+        `until`); keep the result if it is on time."""
         from groundstation.planner.descent import descend
         self.load(self.best_routes)
-        if descend(self) > 0.0 and float(self.rwarp.sum()) == 0.0:
+        if descend(self, until=until, clock=clock) > 0.0 and float(self.rwarp.sum()) == 0.0:
             self.best_routes = [r[:] for r in self.routes]
             self.best_key = (False, float(self.rdist.sum()))
 
@@ -448,7 +449,7 @@ class RuinRecreate:
                     break
                 frac = it / max_iter
             else:
-                frac = (clock() - start) / time_limit
+                frac = (clock() - start) / (time_limit * (1.0 - DESCENT))
                 if frac >= 1.0:
                     break
             if len(pool) > 1 and frac >= LANE_SHARE:
@@ -458,6 +459,6 @@ class RuinRecreate:
                 it += 1
                 lane._step(temp, it)
         win = min(pool, key=lambda x: x.best_key)
-        if DESCENT_END and not win.best_key[0]:
-            win._polish()
+        if not win.best_key[0]:
+            win._polish(None if max_iter is not None else start + time_limit, clock)
         return Result(win.best_routes, win.best_key[1], it, win.best_at, not win.best_key[0])
