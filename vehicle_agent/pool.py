@@ -143,11 +143,14 @@ class AgentPool:
                 ready = sel.select(min(self.poll_wait if polled else self.period,
                                        max(0.0, last_sweep + self.period - now)))
                 if any(key.data is None for key, _ in ready):   # the wake-up socket: agents with bus mail
-                    self._woken = False
                     try:
                         self._wake_r.recv(4096)
                     except OSError:
                         pass
+                    # only now: cleared before the recv, a wake-up sent in between was read with the
+                    # old ones and the flag left set with no byte behind it - all later mail then
+                    # waited for the next sweep (multiples of `period` on a round's hops)
+                    self._woken = False
                 for key, _ in ready:
                     self._serve_mail(registered, stepped)      # a round's messages first, between the rest
                     a = key.data

@@ -210,3 +210,47 @@ def test_pool_steps_again_an_agent_its_mail_reached_after_its_step_and_flushes_w
         for x in (a, b):
             x.bus.close()
         shared.close()
+
+
+
+class _HookedSocket:
+    """The pool's wake-up socket, running `hook` once inside recv: mail arriving from another
+    thread while the pool reads its wake-ups, at the worst moment, deterministically."""
+
+    def __init__(self, sock, hook):
+        self.sock, self.hook = sock, hook
+
+    def fileno(self):
+        return self.sock.fileno()
+
+    def recv(self, n):
+        hook, self.hook = self.hook, None
+        if hook is not None:
+            hook()
+        return self.sock.recv(n)
+
+    def close(self):
+        self.sock.close()
+
+
+def test_mail_arriving_while_the_pool_reads_its_wake_ups_still_wakes_it_for_the_next(hub):
+    """A wake-up sent while the pool reads the earlier ones must not leave its flag set with no byte
+    behind it: all later mail then waited for the next sweep (never, at period 1 h)."""
+    shared, gcs = SharedInboxes(hub), Bus(hub, owns_session=False, name="gcs")
+    agent = FakeAgent(1, shared.bus("agent-1"))
+    got = []
+    agent.step = lambda wait, mail_only=False: got.extend(m.time for _, m in drain(agent._queues[0]))
+    pool = AgentPool([agent], period=3600.0)
+    pool._wake_r = _HookedSocket(pool._wake_r, lambda: pool._mail(agent))
+    pool.start()
+    try:
+        assert wait_until(lambda: pool.sweeps == 1)
+        key = K.collab_to("m", 1, "ack", "2.a.1", 2)
+        for t in (1.0, 2.0):
+            gcs.publish(key, UavState(uav=2, time=t, position=(0, 0, 0), mode="normal"))
+            assert wait_until(lambda: t in got, timeout=5.0), got
+        assert pool.sweeps == 1
+    finally:
+        pool.stop()
+        agent.bus.close()
+        shared.close()
