@@ -107,7 +107,8 @@ class AgentPool:
                 log.exception("agent %s: flush failed", a.uav)
 
     def _mail(self, agent: "VehicleAgent") -> None:
-        """A bus message reached this agent's inbox (called on a Zenoh thread): wake the pool."""
+        """A bus message reached this agent's inbox (on a Zenoh thread, or in the thread of an agent of
+        this session that sent it): wake the pool."""
         self._mailbox.append(agent)
         if not self._woken:
             self._woken = True
