@@ -175,9 +175,7 @@ class AgentPool:
             out[id(a)] = a
             if getattr(a, "outbox", None) is not None:
                 a.outbox.deferred = True               # flushed by _flush, once the pool's mail is served
-            if isinstance(getattr(a, "bus", None), SharedBus):
-                a.bus.on_mail = lambda _bus, a=a: self._mail(a)
-            elif isinstance(getattr(a, "bus", None), Bus):  # a plain Bus, maybe several agents': all of them
+            if isinstance(getattr(a, "bus", None), Bus):    # woken by its bus mail (a SharedBus is its own)
                 on_bus.setdefault(id(a.bus), (a.bus, []))[1].append(a)
             else:
                 polled.append(a)
@@ -187,9 +185,15 @@ class AgentPool:
                     sel.register(fd, selectors.EVENT_READ, a)
             except (AttributeError, ValueError, KeyError, OSError):
                 pass                                   # no socket to watch: the sweep steps it
-        for bus, mine in on_bus.values():
-            bus.on_mail = lambda _bus, mine=tuple(mine): [self._mail(a) for a in mine]
+        for bus, mine in on_bus.values():              # a Bus several agents share: mail wakes all of them
+            bus.on_mail = self._waker(tuple(mine))
         return out, polled
+
+    def _waker(self, agents: tuple) -> Any:
+        def wake(_bus: Any) -> None:
+            for a in agents:
+                self._mail(a)
+        return wake
 
     def stop(self, timeout: float = 5.0) -> None:
         self._stop.set()
