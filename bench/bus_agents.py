@@ -10,8 +10,10 @@ import time
 from swarmlink import bus_keys as K
 from swarmlink.bus import Bus, Inbox
 from swarmlink.bus_config import BusConfig
-from swarmlink.collab_messages import HelpAward, Transition, topics
+from swarmlink.collab_messages import COLLAB_TYPES, HelpAward, Transition, publish
+from swarmlink.record_fsm import tap
 from vehicle_agent.collab_fsm import Forecast, InsertWork, WorkFinished, WorkInserted
+from vehicle_agent.outbox import Outbox
 
 MISSION = "bench"
 PROBE = f"{K.mission_prefix(MISSION)}/probe"
@@ -88,10 +90,6 @@ class BenchAgent:
     (WorkFinished: its done report closes it everywhere, as a helper's flight would)."""
 
     def __init__(self, uav: int, bus, fsm, addressed: bool, claims: bool, work: float, on_award=None, on_ack=None):
-        from swarmlink.collab_messages import COLLAB_TYPES
-        from swarmlink.record_fsm import tap
-        from vehicle_agent.outbox import Outbox
-
         self.uav, self.bus, self.fsm, self.work = uav, bus, fsm, work
         self.on_award, self.on_ack = on_award, on_ack
         self.errors, self.asked = 0, 0
@@ -134,9 +132,7 @@ class BenchAgent:
         self._act(fsm.poll(now))
         if now - self._last_claims >= 0.5:
             self._last_claims = now
-            c = fsm.claims(now, reach=self.reach)
-            for key in topics(c, MISSION):
-                self.bus.publish(key, c, droppable=True, express=False)      # as the agent's
+            publish(self.bus, fsm.claims(now, reach=self.reach), MISSION)      # as the agent's
         if not self.outbox.deferred:
             self.outbox.flush()
 

@@ -197,8 +197,10 @@ def topics(msg, mission: str) -> tuple[str, ...]:
 
 def publish(bus, msg, mission: str) -> None:
     """Put a collaboration message on every key of `topics` (encoded once). Transitions, which only
-    the record reads, may be batched by Zenoh (express=False); what a peer waits for goes at once."""
+    the record reads, and the periodic claims may be batched by Zenoh (express=False), and claims
+    dropped under congestion (the next one supersedes it); what a peer waits for goes at once."""
     data = encode(msg)
-    express = not isinstance(msg, Transition)
+    periodic = isinstance(msg, Claims)
+    express = not (periodic or isinstance(msg, Transition))
     for key in topics(msg, mission):
-        bus.publish_raw(key, data, express=express)
+        bus.publish_raw(key, data, express=express, droppable=periodic)

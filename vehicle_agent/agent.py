@@ -29,7 +29,7 @@ from typing import Any
 from swarmlink import bus_keys
 from swarmlink.bus import Bus
 from swarmlink.bus_messages import GcsPlan, UavState
-from swarmlink.collab_messages import COLLAB_TYPES, Claims, Transition, topics
+from swarmlink.collab_messages import COLLAB_TYPES, Claims, Transition, publish
 from swarmlink.geo import geodetic_to_enu
 from swarmlink.mavlink.items import mavlink
 from swarmlink.mavlink.link import Link
@@ -445,8 +445,7 @@ class VehicleAgent(AutopilotMission):
                                                      p.detect, p.handle, p.assess, p.handover_time))
         try:
             self.bus.publish(bus_keys.uav_state(self.mission, self.uav), st, droppable=True)
-            for key in topics(claims, self.mission):
-                self.bus.publish(key, claims, droppable=True, express=False)   # batched: nobody waits on it
+            publish(self.bus, claims, self.mission)
         except Exception as e:
             log.debug("agent %s: publish failed: %s", self.uav, e)
 
