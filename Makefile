@@ -28,7 +28,9 @@ demo: $(VENV)/.installed-base
 
 test: $(VENV)/.installed-test
 	$(VENV)/bin/ruff check .
-	$(PY) -m pytest -q -n 2
+	@# the suite starts hundreds of Python processes: each compiles the project once into __pycache__
+	@# instead of every time, even where the environment sets PYTHONDONTWRITEBYTECODE
+	env -u PYTHONDONTWRITEBYTECODE $(PY) -m pytest -q -n 2 --dist loadgroup
 
 bench: $(VENV)/.installed-bench
 	@for b in bench/*.py; do echo "== $$b"; $(PY) $$b || exit 1; done

@@ -50,12 +50,12 @@ def fly(scenario: Scenario, options: RunOptions = RunOptions(), *,
     emb = _embedded(scenario, o) if o.connect is None else None   # its child processes start while we plan
     rec = bus = fleet = live = viewer = None
     try:
-        say(f"planning {len(scenario.targets)} targets for {len(scenario.uavs)} UAVs")
-        info.plan = plan = _plan(scenario, o)
-        if o.foxglove:                      # before the recorder's first records: the plan drawn is latched
-            viewer = _foxglove(o)
+        if o.foxglove:                      # before planning (a taken port fails at once) and before the
+            viewer = _foxglove(o)           # recorder's first records (the plan drawn is latched)
             info.foxglove = viewer.url
             say(f"Foxglove live view on {viewer.url} (Foxglove: Open connection -> Foxglove WebSocket)")
+        say(f"planning {len(scenario.targets)} targets for {len(scenario.uavs)} UAVs")
+        info.plan = plan = _plan(scenario, o)
         rec, extra = _recorder(scenario, plan, o, viewer)
         if emb is not None:
             say(f"starting the emulator ({len(scenario.uavs)} vehicles, speed x{o.speed:g}), "

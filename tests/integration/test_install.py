@@ -29,7 +29,8 @@ def installed(tmp_path_factory):
     src = tmp / "src"
     shutil.copytree(ROOT, src, symlinks=True, ignore=SKIP)
     wheels = tmp / "wheels"
-    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(wheels), str(src)],
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w", str(wheels),
+                    str(src)],
                    check=True, timeout=300, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     env_dir = tmp / "venv"
     venv.EnvBuilder(with_pip=False).create(env_dir)      # installed into by this pip (`pip --python`)
@@ -63,8 +64,9 @@ def test_installed_package_plans_and_flies_the_demo_from_an_empty_directory(inst
     r = swarm(installed, "plan", "demo", "--json", "--iterations", "2000")
     assert r.returncode in (0, 1), r.stderr              # 1 would be a late plan, not a missing file
     assert json.loads(r.stdout.strip().splitlines()[-1])["routes"]
-    r = swarm(installed, "demo", "--json", "-q", "--speed", "40", "--iterations", "2000")
-    assert r.returncode in (0, 1), r.stderr              # on time or not is the planner's and the load's business
+    r = swarm(installed, "demo", "--json", "-q", "--speed", "20", "--iterations", "2000", "--horizon", "60")
+    assert r.returncode in (0, 1), r.stderr              # 1: the first minute of the mission only (the demo
+    #                                                      itself is flown whole by test_run_demo)
     out = json.loads(r.stdout.strip().splitlines()[-1])
     assert out["scenario"] == "demo" and out["targets"] == 20
     mcap = cwd / out["mcap"]                              # (relative paths are the cwd's)
