@@ -63,7 +63,10 @@ def live_run(tmp_path_factory):
     res = {"url": url, "mcap": mcap}
     try:
         keen = Viewer.when_listening(url, alive=lambda: p.poll() is None)
-        keen.pump(lambda got: all(keen.topic(t) for t in LOCATIONS + ["/plan/geojson"]))
+        # the agents' links are recorded first (they start while the ground station plans): wait for the
+        # ground station's own link to UAV 1 as well
+        keen.pump(lambda got: all(keen.topic(t) for t in LOCATIONS + ["/plan/geojson", "/mavlink/uav1/rx"]),
+                  timeout=120)
         stalled = stalled_viewer(url)
         stalled.pump(lambda got: all(stalled.topic(f"/uav/{u}/location") for u in range(1, 7)))
         everything = sorted(c["topic"] for c in stalled.channels.values())
