@@ -232,7 +232,7 @@ class AutoMission:
         v = self.v
         for ev in self.mission.pop_events():
             if isinstance(ev, MissionReplaced) and ev.mission_type == M.MAV_MISSION_TYPE_MISSION:
-                v.store.received()
+                v.store.received(ev.complete)
                 self._jumps.clear()
                 self.reached_any = False
                 n = len(self.mission.items())

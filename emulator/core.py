@@ -158,6 +158,7 @@ class Emulation:
         for i in list(self._transfers):
             v = self.vehicles[i]
             v.outbox.extend(v.mission.poll(wall))
+            v.mission_events()            # a timed-out in-place upload leaves a partial mission
             if v.mission.state is not State.RECEIVING:
                 self._transfers.discard(i)
             self.flush_vehicle(i)

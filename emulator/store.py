@@ -38,9 +38,10 @@ class MissionStore:
         lat, lon, alt = enu_to_geodetic(*self.v.home, *self.v.world.origin)
         return home_item(lat, lon, alt)
 
-    def received(self) -> None:
-        """An upload completed (MissionItemProtocol_Waypoints::complete says so on ArduPilot)."""
-        if self.v.p.upload_done_text:
+    def received(self, complete: bool = True) -> None:
+        """An upload completed (MissionItemProtocol_Waypoints::complete says so on ArduPilot), or one
+        that wrote in place ended early (complete=False: what it wrote is kept, nothing is said)."""
+        if complete and self.v.p.upload_done_text:
             self.v.say(self.v.p.upload_done_text)
         self.committed()
 

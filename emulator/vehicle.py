@@ -32,7 +32,8 @@ class Vehicle:
         self.mission = MissionServer(spec.sysid, 1, capacity=personality.storage.capacity,
                                      item_timeout=personality.mission_item_timeout,
                                      retries=personality.mission_retries, frames=personality.mission_frames,
-                                     validate=self.store.check, request_float=personality.mission_request_float)
+                                     validate=self.store.check, request_float=personality.mission_request_float,
+                                     rules=personality.storage.upload_rules)
         self.params = {n: (float(v), t) for n, v, t in personality.params(spec)}
         self.param_names = [n for n, _, _ in personality.params(spec)]
         self.mode = personality.boot_mode

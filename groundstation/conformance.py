@@ -290,8 +290,12 @@ class _Suite:
                          MissionItem(1, M.MAV_FRAME_BODY_FRD, 16, x=lat, y=lon, z=20.0),
                          M.MAV_MISSION_UNSUPPORTED_FRAME)
         r, after = self.g.download(0)
-        why = r.message if not r.ok else _match(before, after, False)
-        self.ok("rejected upload leaves the old mission", why is None, f"{len(after)} items unchanged", why or "")
+        if self.autopilot.storage.upload_rules.in_place:     # ArduPilot: each wrote item 0, over old[:2]
+            expect, name = probe_items(0, self.ref)[:1] + list(before[1:2]), "rejected upload keeps what it wrote"
+        else:
+            expect, name = before, "rejected upload leaves the old mission"
+        why = r.message if not r.ok else _match(expect, after, self.ardupilot)
+        self.ok(name, why is None, f"{len(after)} items as the autopilot keeps them", why or "")
         n = len(after)
         rep = self.g.exchange(M.MAVLink_mission_request_int_message(*self.g.target, n + 10, 0), "MISSION_ACK", 1.5)
         self.ok("INVALID_SEQUENCE for a request past the end", rep is not None and rep.type != M.MAV_MISSION_ACCEPTED,
@@ -302,11 +306,19 @@ class _Suite:
         self.ensure_disarmed()
         its = probe_items(0, self.ref)[:3]
         req = lambda m, s: m is not None and m.get_type().startswith("MISSION_REQUEST") and m.seq == s  # noqa: E731
+        rules = self.autopilot.storage.upload_rules
         first = self._reply(self._count(3))
         again = self._reply(its[2].to_int_msg(*self.g.target), 1.0) if req(first, 0) else None
-        self.ok("out-of-sequence item re-requested", req(again, 0), "item 2 dropped, item 0 requested again",
-                f"got {again.get_type() if again else 'nothing'}")
-        if not req(again, 0):
+        if rules.stray == "nack":        # ArduPilot: INVALID_SEQUENCE and nothing else, the upload goes on
+            fine = again is not None and again.get_type() == "MISSION_ACK" and \
+                again.type == M.MAV_MISSION_INVALID_SEQUENCE
+            self.ok("out-of-sequence item answered INVALID_SEQUENCE", fine, "item 2 refused, the upload goes on",
+                    f"got {again.get_type() if again else 'nothing'}")
+        else:
+            fine = req(again, 0)
+            self.ok("out-of-sequence item re-requested", fine, "item 2 dropped, item 0 requested again",
+                    f"got {again.get_type() if again else 'nothing'}")
+        if not fine:
             self._cancel()
             return
         for k in (0, 1):
@@ -318,10 +330,19 @@ class _Suite:
                 f"got {repeat.get_type() if repeat else 'nothing'}")
         first = self._reply(self._count(5))
         self._cancel()
+        good = "OPERATION_CANCELLED honoured"
+        if not rules.ack_cancels:        # ArduPilot has no MISSION_ACK handler: its upload still runs
+            busy = self.g.exchange(M.MAVLink_mission_request_list_message(*self.g.target, 0),
+                                   ("MISSION_ACK", "MISSION_COUNT"), 1.5)
+            ignored = busy is not None and busy.get_type() == "MISSION_ACK"
+            good = "cancel ignored (reads refused until the upload ends), ended by uploading the mission again"
+            ended = self.g.upload(its, 0, limit=30)          # the uploader's new MISSION_COUNT restarts it
+            if not (ignored and ended.ok):
+                first = None
         r, back = self.g.download(0)
         why = r.message if not r.ok else _match(its, back, self.ardupilot)
-        self.ok("cancelled upload leaves the mission", req(first, 0) and why is None, "OPERATION_CANCELLED honoured",
-                why or "no request for the 5-item upload")
+        self.ok("cancelled upload leaves the mission", req(first, 0) and why is None, good,
+                why or "no request for the 5-item upload, or the cancel was not what the autopilot does")
 
 
 def run_conformance(address: str, *, target=None, sysid: int = 255, connect_timeout: float = 10.0,

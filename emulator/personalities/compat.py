@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 
 from swarmlink.mavlink.autopilots import ArduCopter as ArduCopterSeam
+from swarmlink.mavlink.autopilots.ardupilot_storage import ArduPilotStorage
 from swarmlink.mavlink.autopilots.storage import MissionStorage
 from swarmlink.mavlink.items import mavlink as M
 from swarmlink.mavlink.mission_server import DEFAULT_FRAMES
@@ -26,8 +27,11 @@ FORCE_MAGIC = 21196
 
 
 class LenientStorage(MissionStorage):
+    """Keeps every item verbatim, but takes an upload the way ArduPilot does (in place, strays answered
+    INVALID_SEQUENCE, reads refused while receiving): the protocol its HEARTBEAT promises."""
     name = "lenient"
     capacity = 1000
+    upload_rules = ArduPilotStorage.upload_rules
 
 
 class ArduCopterCompat(Personality):

@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
+from dataclasses import replace
 
 from groundstation.commands.common import (BAD_INPUT, FAILED, MISSION_TYPES, CliError, actions, add_json, add_types,
                                            add_vehicle, parse_target, print_json, progress, signing_key)
@@ -20,9 +22,14 @@ udpin:HOST:PORT, tcp:HOST:PORT or a serial device (/dev/ttyUSB0,57600).
   swarm mission clear --from udpout:127.0.0.1:14560
 
 Exit status 0 only when every transfer completed and was acknowledged; 1 when the vehicle refused or
-timed out (the message says at which item and with which MAV_MISSION_RESULT); 2 for bad input."""
+timed out (the message says at which item and with which MAV_MISSION_RESULT); 2 for bad input.
+Before a mission upload the vehicle's mission is read, and after a failed one read again, so the
+message says what the vehicle now holds: ArduPilot writes items as they arrive ("partial mission:
+items 0..k-1 of the new one"), PX4 switches only to a complete mission ("old mission intact")."""
 
 PROGRESS_MIN_ITEMS = 20
+READBACK_WAIT = 12.0     # s: a read-back after a failed upload is retried this long while the vehicle
+                         # answers DENIED (ArduPilot during its own upload, which it ends 8 s after an item)
 
 
 def _common(p: argparse.ArgumentParser) -> None:
@@ -34,7 +41,9 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--raw", action="store_true", help="no seq-0 home translation: the file's items go over "
                    "MAVLink as they are (default: item 0 = home is dropped for non-ArduPilot vehicles on upload and "
                    "a placeholder home put back on download)")
-    add_json(p, "the result {action, address, ok, transfers[, out]}")
+    p.add_argument("--no-readback", action="store_true", help="upload: do not read the vehicle's mission before "
+                   "and after a failed upload (the failure then cannot say what the vehicle holds)")
+    add_json(p, "the result {action, address, ok, transfers[, out][, holds]}")
 
 
 def register(p: argparse.ArgumentParser) -> None:
@@ -121,8 +130,13 @@ def run(args: argparse.Namespace) -> int:
                         items = list(missionfile.to_vehicle(items, peer.autopilot))
                     except missionfile.MissionFileError as e:
                         raise CliError(f"{args.file}: {e}", BAD_INPUT) from None
+                old = _snapshot(gcs, log) if code == 0 and not args.no_readback else None
                 res = gcs.upload(items, code, _Progress(f"upload {t}", len(items), args.quiet))
                 n = len(items)
+                if not res.ok and code == 0 and not args.no_readback:
+                    held = _holds(gcs, items, old, peer, log)
+                    report["holds"] = held
+                    res = replace(res, message=f"{res.message}; the vehicle now holds {held}")
             elif args.action == "download":
                 res, got = gcs.download(code, _Progress(f"download {t}", 0, args.quiet))
                 downloaded[t] = missionfile.from_vehicle(got, peer.autopilot) if code == 0 and not args.raw else got
@@ -150,3 +164,34 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print_json(report)
     return 0
+
+
+def _snapshot(gcs, log):
+    """The vehicle's mission before an upload (None if it cannot be read: the failure says less)."""
+    res, got = gcs.download(0)
+    if res.ok:
+        return list(got)
+    log(f"swarm mission: could not read the vehicle's mission before uploading ({res.message})")
+    return None
+
+
+def _holds(gcs, items, old, peer, log) -> str:
+    """Read the mission back after a failed upload and say what the vehicle holds, in words."""
+    from swarmlink.mavlink.autopilots import for_heartbeat
+    from swarmlink.mavlink.autopilots.holding import holding
+    from swarmlink.mavlink.items import mavlink as M
+
+    if gcs.wait_for("HEARTBEAT", timeout=3.0) is None:
+        return "an unknown mission: the vehicle is not heard"
+    end = time.monotonic() + READBACK_WAIT
+    while True:
+        res, got = gcs.download(0)
+        if res.ok or res.mission_result != M.MAV_MISSION_DENIED or time.monotonic() > end:
+            break
+        log("swarm mission: the vehicle refuses the read-back while its side of the upload runs; asking again")
+        time.sleep(0.5)
+    if not res.ok:
+        return f"an unknown mission: the read-back failed ({res.message})"
+    ap = for_heartbeat(peer.autopilot, peer.mav_type)
+    return holding(items, old, got, ap.storage).describe()
+

@@ -18,8 +18,9 @@ everywhere else. A vehicle whose HEARTBEAT names another family than the scenari
 Each vehicle is a small state machine; STAGE_NEXT holds every move it may make, checked when it moves:
 
     quiet --heard--> queued --slot--> upload --ok--> verify --equal--> ready
-                       ^                 |failed (retry)
-                       +-----------------+
+                       ^                 |failed, vehicle heard: read back   ^
+                       |                 v                                   | (its last attempt:
+                       +--(retry)------ check ------------------------------+  FleetError instead)
 
     prep = Preparation(vehicles, missions, scenario, targets, log, timeline, options, wall)
     prep.begin(); pump.until(prep.advance, prep.timeout, "uploading missions")   # FleetError on failure
@@ -37,6 +38,7 @@ from groundstation.fleet.errors import FleetError, check_move
 from groundstation.fleet.state import LinkState, Phase
 from groundstation.missionplan import build_mission_with_sidecar, refusals
 from swarmlink.mavlink.autopilots import SIDECAR, Autopilot, by_name, readback_difference
+from swarmlink.mavlink.autopilots.holding import holding
 from swarmlink.mavlink.carriers import Sidecar
 from swarmlink.mavlink.slackmeta import MissionSchedule, decode, encode_with_sidecar, flavor_for
 
@@ -47,6 +49,7 @@ if TYPE_CHECKING:
 
 log = logging.getLogger("groundstation.fleet")
 ATTEMPTS = 3
+HEARD = 3.0         # s: a vehicle heard this recently is read back after a failed upload
 
 
 class Stage(StrEnum):
@@ -54,13 +57,15 @@ class Stage(StrEnum):
     QUEUED = "queued"        # heard, waiting for a transfer slot
     UPLOAD = "upload"        # its mission is being uploaded
     VERIFY = "verify"        # uploaded; being read back
+    CHECK = "check"          # an upload failed: reading back what the vehicle now holds
     READY = "ready"          # read back equal: verified
 
 
 STAGE_NEXT: dict[Stage, frozenset[Stage]] = {
     Stage.QUIET: frozenset({Stage.QUEUED}),
     Stage.QUEUED: frozenset({Stage.UPLOAD}),
-    Stage.UPLOAD: frozenset({Stage.VERIFY, Stage.QUEUED}),
+    Stage.UPLOAD: frozenset({Stage.VERIFY, Stage.QUEUED, Stage.CHECK}),
+    Stage.CHECK: frozenset({Stage.QUEUED}),
     Stage.VERIFY: frozenset({Stage.READY}),
     Stage.READY: frozenset(),
 }
@@ -112,6 +117,7 @@ class Preparation:
         self.queue: list[int] = []
         self.ops: dict[int, Any] = {}
         self.attempts = {u: 0 for u in vehicles}
+        self.failed: dict[int, str] = {}         # why an upload being checked (Stage.CHECK) failed
         self.timeout = options.connect_timeout + 60 + 0.4 * len(vehicles)
         self.t0 = wall()
 
@@ -159,6 +165,19 @@ class Preparation:
             self.timeline.mark(Phase.VERIFIED)
         return done
 
+    def _heard(self, u: int) -> bool:
+        at = self.vehicles[u].link.mission.heard_at
+        return at is not None and self.wall() - at < HEARD
+
+    def _retry(self, u: int, why: str, held: str) -> None:
+        """Upload again (whatever the vehicle holds is replaced), or, after the last attempt, stop the
+        run saying what the vehicle holds: a half-written mission must never be flown unnoticed."""
+        if self.attempts[u] >= ATTEMPTS:
+            raise FleetError(f"mission upload to UAV {u} failed: {why}; the vehicle now holds {held}")
+        self.log.say(f"UAV {u}: mission upload failed ({why}); it holds {held}: uploading again", "warning")
+        self._move(u, Stage.QUEUED)
+        self.queue.append(u)
+
     def _finished(self, u: int, op) -> None:
         v = self.vehicles[u]
         if self.stage[u] is Stage.UPLOAD:
@@ -167,12 +186,17 @@ class Preparation:
                 self.log.event("mission_uploaded", time=0.0, uav=u, items=len(v.items))
                 self._move(u, Stage.VERIFY)
                 self.ops[u] = v.link.mission.download()      # keeps its slot: verified right away
-            elif self.attempts[u] >= ATTEMPTS:
-                raise FleetError(f"mission upload to UAV {u} failed: {op.result.message}")
+            elif self._heard(u):
+                self.failed[u] = op.result.message
+                self._move(u, Stage.CHECK)
+                self.ops[u] = v.link.mission.download()      # what did the failed upload leave there?
             else:
-                log.info("upload to UAV %s failed (%s): retrying", u, op.result.message)
-                self._move(u, Stage.QUEUED)
-                self.queue.append(u)
+                self._retry(u, op.result.message, "an unknown mission (the vehicle is not heard)")
+            return
+        if self.stage[u] is Stage.CHECK:
+            held = (holding(self.missions[u], None, op.items, v.link.autopilot.storage).describe() if op.result.ok
+                    else f"an unknown mission (the read-back failed: {op.result.message})")
+            self._retry(u, self.failed.pop(u), held)
             return
         if not op.result.ok:
             raise FleetError(f"mission download from UAV {u} failed: {op.result.message}")

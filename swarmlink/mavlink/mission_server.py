@@ -21,27 +21,26 @@ or component (non-zero target that is not ours) are ignored and return [].  Mess
 of the mission protocol return [].
 
 Behaviour (MAVLink mission protocol guide; every transition: swarmlink.mavlink.mission_table): one upload at a
-time. MISSION_COUNT starts an upload; the server requests items with MISSION_REQUEST_INT (or the deprecated
-MISSION_REQUEST, mirrored once the peer answers with float MISSION_ITEMs); an item out of sequence or a
-duplicate is dropped and the expected one re-requested - except a stale duplicate when the expected item was
-requested less than `item_timeout` ago: after one spurious client timeout, re-requesting on every duplicate
-would have the client send each later item twice for the rest of the transfer (TFTP's sorcerer's apprentice);
-after `item_timeout` without the expected item the request is repeated, `retries` times, then the transfer is
-abandoned with MISSION_ACK OPERATION_CANCELLED. The new mission replaces the old one only when the last item
-has arrived and validated: any error ACK (NO_SPACE, INVALID_SEQUENCE, UNSUPPORTED_FRAME, UNSUPPORTED,
-INVALID_PARAMx, DENIED, OPERATION_CANCELLED) leaves the old mission untouched. If the last item arrives again
-after the ACK ACCEPTED (the ACK was lost), the ACK is sent again. A second GCS that sends COUNT, items or
-CLEAR_ALL during someone else's upload gets MISSION_ACK DENIED and does not disturb it. Downloads
-(REQUEST_LIST, REQUEST_INT, REQUEST) are stateless reads of the committed mission, always allowed (unless the
-policy denies them).
+time. MISSION_COUNT starts an upload; the server requests items with MISSION_REQUEST_INT (or MISSION_REQUEST,
+mirrored once the peer answers with float MISSION_ITEMs); an item out of sequence or a duplicate is dropped and
+the expected one re-requested - except a stale duplicate when the expected item was requested less than
+`item_timeout` ago (re-requesting on every duplicate after one spurious client timeout would have the client send
+each later item twice for the rest of the transfer: TFTP's sorcerer's apprentice); after `item_timeout` without
+the expected item the request is repeated, `retries` times, then the transfer is abandoned with MISSION_ACK
+OPERATION_CANCELLED. By default the new mission replaces the old one only when the last item has arrived and
+validated (any error ACK leaves the old mission untouched); `rules` (mission_table.UploadRules, from the
+autopilot's storage) can make the store take items in place (ArduPilot: a failed upload leaves a partial
+mission, announced by MissionReplaced(complete=False)), answer strays otherwise, and refuse reads and clears
+during an upload. If the last item arrives again after the ACK ACCEPTED (the ACK was lost), the ACK is sent
+again. A second GCS that sends COUNT, items or CLEAR_ALL during someone else's upload gets DENIED and does not
+disturb it. Downloads are stateless reads of the store (unless the policy or the rules deny them).
 
 `policy(operation, mission_type) -> MAV_MISSION_RESULT | None` lets the vehicle refuse an operation
 (an OpKind: "upload", "clear", "set_current", "download"), e.g. MAV_MISSION_DENIED while armed.
 `request_float`: items are always asked for with MISSION_REQUEST (what ArduPilot sends; a ground station
 answers with MISSION_ITEM_INT or MISSION_ITEM, both accepted).
-`validate(item) -> MAV_MISSION_RESULT | None` adds vehicle-specific item checks to the built-in ones
-(frame supported, coordinates finite and in range).  The server stores what was uploaded: seq-0 home
-conventions (ArduPilot) are the vehicle personality's business.
+`validate(item) -> MAV_MISSION_RESULT | None` adds vehicle-specific item checks to the built-in ones (frame,
+coordinates finite and in range). It stores what was uploaded: seq-0 home is the vehicle personality's business.
 """
 from __future__ import annotations
 
@@ -53,7 +52,7 @@ from swarmlink.transitions import Row, TransitionError, check_move
 
 from .items import MissionItem, mavlink
 from .mission_checks import DEFAULT_FRAMES, check_item
-from .mission_table import EVENTS, TRANSITIONS, Event, State
+from .mission_table import ATOMIC, EVENTS, TRANSITIONS, Event, State, UploadRules
 from .mission_work import OpKind
 
 __all__ = ["MissionServer", "MissionReplaced", "MissionCleared", "CurrentChanged", "TYPES"]
@@ -63,9 +62,11 @@ TYPES = (mavlink.MAV_MISSION_TYPE_MISSION, mavlink.MAV_MISSION_TYPE_FENCE, mavli
 
 @dataclass(frozen=True)
 class MissionReplaced:
+    """complete=False: an in-place upload ended early and left this partial mission in the store."""
     mission_type: int
     items: tuple[MissionItem, ...]
     source: tuple[int, int]
+    complete: bool = True
 
 
 @dataclass(frozen=True)
@@ -90,6 +91,7 @@ class _Upload:
     retries_left: int
     use_float: bool = False
     asked: tuple[int, float] = (-1, float("-inf"))    # (seq, time) of the last request sent
+    wrote: bool = False                                # in place: the store was changed by this upload
 
 
 class MissionServer:
@@ -97,7 +99,8 @@ class MissionServer:
                  mission_types: Iterable[int] = TYPES, item_timeout: float = 0.25, retries: int = 5,
                  frames: Iterable[int] = DEFAULT_FRAMES,
                  policy: Callable[[str, int], int | None] | None = None,
-                 validate: Callable[[MissionItem], int | None] | None = None, request_float: bool = False):
+                 validate: Callable[[MissionItem], int | None] | None = None, request_float: bool = False,
+                 rules: UploadRules = ATOMIC):
         self.sysid, self.compid = sysid, compid
         self.types = tuple(mission_types)
         self.capacity = {t: (capacity.get(t, 0) if isinstance(capacity, dict) else capacity) for t in self.types}
@@ -106,6 +109,7 @@ class MissionServer:
         self.frames = frozenset(frames)
         self.policy, self.validate = policy, validate
         self.request_float = request_float  # ask with MISSION_REQUEST always (ArduPilot's queued_request_send)
+        self.rules = rules                  # how the store takes an upload (in place or atomic, strays, busy)
         self._stored: dict[int, tuple[MissionItem, ...]] = {t: () for t in self.types}
         self._state = State.IDLE
         self._row: Row | None = None       # the row being handled: what a move is checked against
@@ -225,8 +229,19 @@ class MissionServer:
         return [cls(up.partner[0], up.partner[1], len(up.items), up.mission_type)]
 
     def _abort(self) -> None:
-        self._up = None
+        """The upload ends before its last item: an in-place store keeps what was written so far."""
+        up, self._up = self._up, None
         self._goto(State.IDLE)
+        if up is not None and up.wrote:
+            kept = self._stored[up.mission_type]
+            self._events.append(MissionReplaced(up.mission_type, kept, up.partner, complete=False) if kept
+                                else MissionCleared(up.mission_type, up.partner))
+
+    def _write(self, t: int, item: MissionItem) -> None:
+        """In place: replace the item at its seq, or append it (AP_Mission::replace_cmd / add_cmd)."""
+        st = list(self._stored[t])
+        st[item.seq:item.seq + 1] = [item]
+        self._stored[t] = tuple(st)
 
     def _change_current(self, seq: int, source) -> None:
         if seq != self.current:
@@ -250,6 +265,9 @@ class MissionServer:
         if n == 0:
             return self._commit(src, t, [])
         self._up = _Upload(src, t, n, [], now, self.retries)
+        if self.rules.in_place and len(self._stored[t]) > n:     # AP_Mission::truncate only shortens
+            self._stored[t] = self._stored[t][:n]
+            self._up.wrote = True
         self._goto(State.RECEIVING)
         return self._request(now)
 
@@ -261,6 +279,9 @@ class MissionServer:
 
     def _receive_item(self, msg, now):
         up, src = self._up, self._src(msg)
+        stray = self.rules.stray
+        if stray == "nack" and msg.seq != len(up.items):      # ArduPilot checks the seq before the sender
+            return [self._ack(src, mavlink.MAV_MISSION_INVALID_SEQUENCE, self._mtype(msg))]
         if src != up.partner:
             return [self._ack(src, mavlink.MAV_MISSION_DENIED, self._mtype(msg))]
         if self._mtype(msg) != up.mission_type:
@@ -269,6 +290,8 @@ class MissionServer:
         if msg.seq >= up.count:
             self._abort()
             return [self._ack(src, mavlink.MAV_MISSION_INVALID_SEQUENCE, up.mission_type)]
+        if msg.seq != len(up.items) and stray == "ignore":
+            return []                  # PX4: dropped, its item timer asks again
         if msg.seq != len(up.items):  # duplicate or out of sequence: drop, ask again for the expected one
             if msg.seq < len(up.items) and up.asked[0] == len(up.items) and now - up.asked[1] < self.item_timeout:
                 self.duplicates_ignored += 1   # just asked: a late duplicate must not double the requests
@@ -279,10 +302,15 @@ class MissionServer:
             self._abort()
             return [self._ack(src, code, up.mission_type)]
         up.use_float = msg.get_type() == "MISSION_ITEM"
-        up.items.append(MissionItem.from_msg(msg))
+        item = MissionItem.from_msg(msg)
+        up.items.append(item)
+        if self.rules.in_place:
+            self._write(up.mission_type, item)
+            up.wrote = True
         up.retries_left = self.retries
         if len(up.items) < up.count:
             return self._request(now)
+        up.wrote = False                                     # complete: announced as such by _commit
         self._abort()
         return self._commit(src, up.mission_type, up.items)
 
@@ -303,7 +331,7 @@ class MissionServer:
         return []
 
     def _partner_ack(self, msg, now):
-        if self._src(msg) == self._up.partner and msg.type != mavlink.MAV_MISSION_ACCEPTED:
+        if self._src(msg) == self._up.partner and msg.type != mavlink.MAV_MISSION_ACCEPTED and self.rules.ack_cancels:
             self._abort()  # the GCS cancelled or failed: keep the old mission
         return []
 
@@ -320,6 +348,8 @@ class MissionServer:
         if t not in self.types:
             return [self._ack(src, mavlink.MAV_MISSION_UNSUPPORTED, t)]
         code = self._deny(OpKind.DOWNLOAD, t)
+        if code is None and self._up and self.rules.busy_read is not None:
+            code = self.rules.busy_read
         if code is not None:
             return [self._ack(src, code, t)]
         return [mavlink.MAVLink_mission_count_message(src[0], src[1], len(self._stored[t]), t)]
@@ -328,6 +358,8 @@ class MissionServer:
         src, t = self._src(msg), self._mtype(msg)
         if t not in self.types:
             return [self._ack(src, mavlink.MAV_MISSION_UNSUPPORTED, t)]
+        if self._up and self.rules.busy_read is not None:
+            return [self._ack(src, self.rules.busy_read, t)]
         stored = self._stored[t]
         if msg.seq >= len(stored):
             return [self._ack(src, mavlink.MAV_MISSION_INVALID_SEQUENCE, t)]
@@ -338,6 +370,8 @@ class MissionServer:
 
     def _clear(self, msg, now):
         src, t = self._src(msg), self._mtype(msg)
+        if self._up and self.rules.busy_clear is not None:
+            return [self._ack(src, self.rules.busy_clear, t)]
         if self._up is not None and src != self._up.partner:
             return [self._ack(src, mavlink.MAV_MISSION_DENIED, t)]
         targets = self.types if t == mavlink.MAV_MISSION_TYPE_ALL else (t,)

@@ -4,11 +4,40 @@ states that event may lead to and its handler.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
 from enum import StrEnum
 
 from swarmlink.transitions import Row
 
-__all__ = ["State", "Event", "EVENTS", "TRANSITIONS"]
+__all__ = ["State", "Event", "EVENTS", "TRANSITIONS", "UploadRules", "ATOMIC"]
+
+
+@dataclass(frozen=True)
+class UploadRules:
+    """How a vehicle's store takes an upload: the part that differs between autopilots (each one's
+    storage names its rules; the defaults are the atomic store of the MAVLink mission guide).
+
+    in_place: MISSION_COUNT truncates the stored mission to the count and every item is written as
+    it arrives (ArduPilot), so an upload that ends early leaves the new items 0..k-1 followed by the
+    old ones up to the count; False: the new mission replaces the old one only when complete (PX4).
+    stray: an item that is not the one expected - "request" (ask again for the expected one at once),
+    "ignore" (drop it: the item timer re-asks; PX4) or "nack" (MISSION_ACK INVALID_SEQUENCE, the
+    upload goes on; ArduPilot, also for a seq beyond the count).
+    busy_read: the MISSION_ACK that answers a download (REQUEST_LIST, REQUEST[_INT]) while an upload
+    runs (ArduPilot: DENIED), None: answered from the store.
+    busy_clear: the MISSION_ACK that answers CLEAR_ALL from anyone while an upload runs (ArduPilot:
+    ERROR), None: the uploader's clear abandons its upload, anyone else's is DENIED.
+    ack_cancels: an error MISSION_ACK from the uploader ends its upload (False: ignored, ArduPilot's
+    MissionItemProtocol has no MISSION_ACK handler; only its own 8 s timeout ends it).
+    """
+    in_place: bool = False
+    stray: str = "request"
+    busy_read: int | None = None
+    busy_clear: int | None = None
+    ack_cancels: bool = True
+
+
+ATOMIC = UploadRules()
 
 
 class State(StrEnum):

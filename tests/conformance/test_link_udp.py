@@ -4,6 +4,7 @@ import threading
 import pytest
 
 from lossy_relay import LossyRelay
+from swarmlink.mavlink.mission_table import ATOMIC
 from swarmlink.mavlink.gcs import Gcs, LinkError
 from swarmlink.mavlink.items import MissionItem, mavlink as M
 from vehicle_shell import VehicleShell
@@ -66,7 +67,7 @@ def test_no_vehicle_is_a_clear_error():
 
 
 def test_lossy_relay_30_percent_each_way_100_items():
-    shell = VehicleShell(item_timeout=0.02, retries=25, heartbeat_interval=0.2)
+    shell = VehicleShell(item_timeout=0.02, retries=25, heartbeat_interval=0.2, rules=ATOMIC)   # PX4's store
     old, new = tuple(items(100, tag=1)), tuple(items(100, tag=2))
     shell.mission.load(0, old)
     partial = []

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import threading
 
+from swarmlink.mavlink.autopilots import ArduCopter
 from swarmlink.mavlink.command_server import CommandReply, CommandServer
 from swarmlink.mavlink.items import mavlink as M
 from swarmlink.mavlink.link import Link
@@ -52,6 +53,7 @@ class VehicleShell:
         self.link = Link(sysid, compid, mav_type=M.MAV_TYPE_QUADROTOR, autopilot=M.MAV_AUTOPILOT_ARDUPILOTMEGA,
                          heartbeat_interval=heartbeat_interval)
         self.link.set_status(system_status=M.MAV_STATE_STANDBY, base_mode=M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED)
+        mission_kw.setdefault("rules", ArduCopter().storage.upload_rules)    # it says it is an ArduPilot
         self.mission = MissionServer(sysid, compid, capacity, item_timeout=item_timeout, retries=retries,
                                      **mission_kw)
         self.commands = CommandServer(sysid, compid)

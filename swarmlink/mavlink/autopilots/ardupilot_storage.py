@@ -19,6 +19,7 @@ import math
 from dataclasses import replace
 
 from ..items import MissionItem, mavlink as M
+from ..mission_table import UploadRules
 from .storage import MissionStorage, f16, f32, i8, i16, u8, u16
 
 LOCATION_ALT_MAX_M = 83000            # AP_Common/Location.h: the packed 24-bit centimetre altitude
@@ -186,6 +187,13 @@ class ArduPilotStorage(MissionStorage):
     name = "ardupilot"
     rewrites = True
     home_item = True
+    # MissionItemProtocol::handle_mission_count truncates (AP_Mission::truncate) after the NO_SPACE check,
+    # handle_mission_item writes each item as it arrives (replace_cmd / add_cmd) and answers an item that
+    # is not request_i with INVALID_SEQUENCE, going on; REQUEST_LIST / REQUEST_INT during an upload get
+    # DENIED, CLEAR_ALL gets ERROR (handle_mission_clear_all: success only when not receiving); it has no
+    # MISSION_ACK handler, so only its own upload_timeout_ms (8 s without an item) ends an upload
+    upload_rules = UploadRules(in_place=True, stray="nack", busy_read=M.MAV_MISSION_DENIED,
+                               busy_clear=M.MAV_MISSION_ERROR, ack_cancels=False)
 
     def __init__(self, capacity: int = CAPACITY_16K):
         self.capacity = capacity

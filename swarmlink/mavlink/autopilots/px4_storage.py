@@ -19,6 +19,7 @@ from dataclasses import replace
 import numpy as np
 
 from ..items import MissionItem, mavlink as M
+from ..mission_table import UploadRules
 from .storage import MissionStorage, f32, i16, u16
 
 INT_GLOBAL = {M.MAV_FRAME_GLOBAL_INT: False, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: True}
@@ -91,6 +92,11 @@ class PX4Storage(MissionStorage):
     name = "px4"
     rewrites = True
     home_item = False
+    # MavlinkMissionManager: MISSION_COUNT picks the inactive dataman slot (_transfer_dataman_id), the
+    # active one switches only when the last item is in (update_active_mission), so a failed upload
+    # keeps the old mission; handle_mission_item_both drops an item that is not _transfer_seq ("the
+    # request will be performed in eventloop after timeout")
+    upload_rules = UploadRules(stray="ignore")
 
     def __init__(self, capacity: int = CAPACITY, int_mode: bool = True):
         self.capacity, self.int_mode = capacity, int_mode

@@ -23,6 +23,7 @@ from typing import Sequence
 import numpy as np
 
 from ..items import MissionItem, mavlink as M
+from ..mission_table import ATOMIC, UploadRules
 
 ALL_FRAMES = frozenset(e for e in M.enums["MAV_FRAME"] if e != M.MAV_FRAME_ENUM_END)
 
@@ -74,6 +75,7 @@ class MissionStorage:
     rewrites = False             # True: a download differs from the upload (stored() is not the identity)
     home_item = False            # True: seq 0 is the vehicle's home, whatever was uploaded there
     capacity = 65535             # items a MISSION_COUNT may announce (MISSION_COUNT.count is uint16)
+    upload_rules: UploadRules = ATOMIC     # how an upload reaches the store (in place or all at once)
 
     def check(self, item: MissionItem, *, index: int = 0, count: int = 0) -> int | None:
         return None
