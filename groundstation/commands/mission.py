@@ -181,14 +181,19 @@ def _holds(gcs, items, old, peer, log) -> str:
     from swarmlink.mavlink.autopilots.holding import holding
     from swarmlink.mavlink.items import mavlink as M
 
-    if gcs.wait_for("HEARTBEAT", timeout=3.0) is None:
+    heard = gcs.mission.heard_at is not None and time.monotonic() - gcs.mission.heard_at < 1.0
+    if not heard and gcs.wait_for("HEARTBEAT", timeout=3.0) is None:
         return "an unknown mission: the vehicle is not heard"
     end = time.monotonic() + READBACK_WAIT
     while True:
         res, got = gcs.download(0)
-        if res.ok or res.mission_result != M.MAV_MISSION_DENIED or time.monotonic() > end:
+        # DENIED: its side of the upload still runs; OPERATION_CANCELLED: that side just gave up (the ACK
+        # meant for the upload ends the download that met it)
+        busy = res.mission_result in (M.MAV_MISSION_DENIED, M.MAV_MISSION_OPERATION_CANCELLED)
+        if res.ok or not busy or time.monotonic() > end:
             break
-        log("swarm mission: the vehicle refuses the read-back while its side of the upload runs; asking again")
+        log(f"swarm mission: read-back refused ({res.message}) while the vehicle's side of the upload ends; "
+            "asking again")
         time.sleep(0.5)
     if not res.ok:
         return f"an unknown mission: the read-back failed ({res.message})"

@@ -4,7 +4,8 @@
     relay.address -> "udpout:127.0.0.1:PORT" for the ground station; relay.stop()
 
 Datagrams from the ground station go to 127.0.0.1:vehicle_port, answers go back to whoever last sent.
-Reordering comes from a random per-datagram delay in [0, jitter) seconds.
+Reordering comes from a random per-datagram delay in [0, jitter) seconds. `tap(data, to_vehicle)` sees
+every datagram before the draw (a test cuts the link at a chosen message by setting `loss` there).
 """
 from __future__ import annotations
 
@@ -18,9 +19,9 @@ import time
 
 class LossyRelay:
     def __init__(self, vehicle_port: int, *, loss: float = 0.3, dup: float = 0.05, jitter: float = 0.004,
-                 seed: int = 0):
+                 seed: int = 0, tap=None):
         self.vehicle = ("127.0.0.1", vehicle_port)
-        self.loss, self.dup, self.jitter = loss, dup, jitter
+        self.loss, self.dup, self.jitter, self.tap = loss, dup, jitter, tap
         self.rng = random.Random(seed)
         self.front = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.front.bind(("127.0.0.1", 0))
@@ -41,6 +42,8 @@ class LossyRelay:
         return self
 
     def _schedule(self, sock, data, dest, now):
+        if self.tap is not None:
+            self.tap(data, dest == self.vehicle)
         if self.rng.random() < self.loss:
             self.stats["dropped"] += 1
             return

@@ -60,8 +60,12 @@ def holding(new: Sequence[MissionItem], old: Sequence[MissionItem] | None, got: 
     n = len(got)
     if not n:
         return Holding("empty", 0)
-    expected = storage.expected_download(list(new))
-    if not readback_difference(expected, list(got), skip_home=skip):
+    expected = []
+    for k, it in enumerate(new):                 # what the store keeps of each, up to one it refuses
+        if storage.check(it, index=k, count=len(new)) is not None:
+            break
+        expected.append(storage.stored(it).with_seq(k))
+    if len(expected) == len(new) and not readback_difference(expected, list(got), skip_home=skip):
         return Holding("new", n)
     if old is not None and not readback_difference(list(old), list(got), skip_home=skip):
         return Holding("old", n)
