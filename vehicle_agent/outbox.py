@@ -7,11 +7,15 @@ FSM-input batch (swarmlink.record.fsm) - delays the next agent's answer. So an O
 protocol messages on the bus at once and, when `deferred`, keeps the rest until `flush()`, which
 the pool calls once every agent's mail is served; a standalone agent flushes after each step.
 InsertWork and RemoveWork are the agent's own business (its mission client): handed back.
-The metadata sidecar of a mission the agent uploaded (PX4) goes out at once (`sidecar`)."""
+The metadata sidecar of a mission the agent uploaded (PX4) goes out at once (`sidecar`) and again every
+RESEND_EVERY s at `flush()`, RESENDS times (until a newer one replaces it): a bus message can be lost
+(a subscription that reaches the router after the first put, a router restart), the ground station's
+take_sidecar is idempotent, and without the sidecar it cannot decode the mission the agent flies."""
 from __future__ import annotations
 
 import logging
-from typing import Any
+import time
+from typing import Any, Callable
 
 from swarmlink.bus import keys as bus_keys
 from swarmlink.bus.messages import MissionSidecar
@@ -19,12 +23,16 @@ from swarmlink.collab.messages import Transition, publish
 from swarmlink.collab.values import InsertWork, RemoveWork
 
 log = logging.getLogger("vehicle_agent")
+RESEND_EVERY = 1.0          # wall s between sends of the same sidecar
+RESENDS = 10                # sends after the first (10 s: longer than a router restart)
 
 
 class Outbox:
-    def __init__(self, bus: Any, mission: str, tap: Any = None, deferred: bool = False):
-        self.bus, self.mission, self.tap, self.deferred = bus, mission, tap, deferred
+    def __init__(self, bus: Any, mission: str, tap: Any = None, deferred: bool = False,
+                 wall: Callable[[], float] = time.monotonic):
+        self.bus, self.mission, self.tap, self.deferred, self.wall = bus, mission, tap, deferred, wall
         self._later: list = []
+        self._sidecars: dict[int, tuple[MissionSidecar, float, int]] = {}   # uav -> (message, next send, left)
 
     def send(self, out: list) -> list:
         """Publish the FSM's actions `out` (peers' first, transitions last); return the local ones."""
@@ -45,6 +53,14 @@ class Outbox:
             self._put(m)
         if self.tap is not None:
             self.tap.flush_due()
+        now = self.wall()
+        for uav, (m, due, left) in list(self._sidecars.items()):
+            if now >= due:
+                self._put_sidecar(uav, m)
+                if left > 1:
+                    self._sidecars[uav] = (m, now + RESEND_EVERY, left - 1)
+                else:
+                    del self._sidecars[uav]
 
     def _put(self, m: Any) -> None:
         try:
@@ -54,8 +70,12 @@ class Outbox:
 
     def sidecar(self, uav: int, sidecar: Any, time: float | None) -> None:
         """The Sidecar of a mission this agent uploaded: the ground station decodes its read-back with it."""
+        m = MissionSidecar(uav=uav, sidecar=sidecar.to_json(), time=time or 0.0)
+        self._sidecars[uav] = (m, self.wall() + RESEND_EVERY, RESENDS)
+        self._put_sidecar(uav, m)
+
+    def _put_sidecar(self, uav: int, m: MissionSidecar) -> None:
         try:
-            self.bus.publish(bus_keys.uav_sidecar(self.mission, uav),
-                             MissionSidecar(uav=uav, sidecar=sidecar.to_json(), time=time or 0.0))
+            self.bus.publish(bus_keys.uav_sidecar(self.mission, uav), m)
         except Exception as e:                      # a closed bus at shutdown
             log.warning("outbox %s: the sidecar of UAV %s not published: %s", self.mission, uav, e)

@@ -164,5 +164,7 @@ class MissionOps:
             self.log.event("mission_uploaded", time=self.clock.now(), uav=v.uav, items=len(v.items))
         else:
             t.next_try = now + RETRY_AFTER
-            if kind is OpKind.DOWNLOAD:
-                t.want_download = True
+            # a failed upload may have left a partial mission (ArduPilot writes items as they arrive):
+            # read it back when no upload can run (during a hold), so the vehicle is tracked along
+            # what it really flies until the pending schedule replaces it
+            t.want_download = True

@@ -14,7 +14,7 @@ from swarmlink.bus.messages import DecodeError, MissionSidecar, decode, encode
 from swarmlink.mavlink.autopilots import PX4Multicopter
 from swarmlink.mavlink.carriers import Sidecar, mission_identity
 from swarmlink.mavlink.slackmeta import PX4_SIDECAR, MissionSchedule, MissionVisit, TargetMeta, encode_with_sidecar
-from vehicle_agent.outbox import Outbox
+from vehicle_agent.outbox import RESEND_EVERY, Outbox
 
 ORIGIN = (47.397742, 8.545594, 488.0)
 TIMEOUT = 15.0          # safety net only: loopback delivery takes well under a millisecond
@@ -63,3 +63,32 @@ def test_agent_outbox_to_ground_station_inbox_over_zenoh():
     finally:
         agent.close()
         gcs.close()
+
+
+def test_a_sidecar_lost_on_the_bus_is_sent_again_until_the_ground_station_has_it():
+    """The first put goes out before the ground station subscribes (lost, as a subscription that
+    reaches the router late loses it); the Outbox sends it again at its next due flush."""
+    hub, cfg = open_hub()
+    gcs = Bus(hub, name="gcs")
+    agent = Bus.open(BusConfig.client(cfg.endpoint), name="agent-4")
+    w = [100.0]
+    try:
+        _, sidecar = px4_mission()
+        out = Outbox(agent, "m", wall=lambda: w[0])
+        out.sidecar(4, sidecar, 31.5)                        # nobody listens yet: lost
+        inbox, _ = gcs.inbox(K.all_sidecars("m"), (MissionSidecar,))
+        probe = Outbox(agent, "m", wall=lambda: 0.0)
+        assert wait_until(lambda: (probe.sidecar(9, sidecar, 0.0), inbox.qsize() > 0)[1])   # subscription live
+        while inbox.qsize():
+            assert inbox.get_nowait()[1].uav == 9                # the first send of UAV 4's never arrived
+        out.flush()                                          # not due yet: nothing (checked below by uav)
+        w[0] += RESEND_EVERY
+        out.flush()
+        assert wait_until(lambda: inbox.qsize() > 0)
+        got = [m for _, m in (inbox.get_nowait() for _ in range(inbox.qsize()))]
+        assert [m.uav for m in got if m.uav == 4] == [4]
+        assert Sidecar.from_json(next(m for m in got if m.uav == 4).sidecar) == sidecar
+    finally:
+        agent.close()
+        gcs.close()
+
