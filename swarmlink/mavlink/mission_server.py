@@ -358,8 +358,8 @@ class MissionServer:
         src, t = self._src(msg), self._mtype(msg)
         if t not in self.types:
             return [self._ack(src, mavlink.MAV_MISSION_UNSUPPORTED, t)]
-        if self._up and self.rules.busy_read is not None:
-            return [self._ack(src, self.rules.busy_read, t)]
+        if self._up and self.rules.busy_read is not None and msg.get_type() == "MISSION_REQUEST_INT":
+            return [self._ack(src, self.rules.busy_read, t)]     # (ArduPilot answers the float one anyway)
         stored = self._stored[t]
         if msg.seq >= len(stored):
             return [self._ack(src, mavlink.MAV_MISSION_INVALID_SEQUENCE, t)]

@@ -23,8 +23,8 @@ class UploadRules:
     stray: an item that is not the one expected - "request" (ask again for the expected one at once),
     "ignore" (drop it: the item timer re-asks; PX4) or "nack" (MISSION_ACK INVALID_SEQUENCE, the
     upload goes on; ArduPilot, also for a seq beyond the count).
-    busy_read: the MISSION_ACK that answers a download (REQUEST_LIST, REQUEST[_INT]) while an upload
-    runs (ArduPilot: DENIED), None: answered from the store.
+    busy_read: the MISSION_ACK that answers REQUEST_LIST and REQUEST_INT while an upload runs
+    (ArduPilot: DENIED; its handler of the float REQUEST does not check), None: answered from the store.
     busy_clear: the MISSION_ACK that answers CLEAR_ALL from anyone while an upload runs (ArduPilot:
     ERROR), None: the uploader's clear abandons its upload, anyone else's is DENIED.
     ack_cancels: an error MISSION_ACK from the uploader ends its upload (False: ignored, ArduPilot's
