@@ -71,7 +71,8 @@ class Outbox:
     def sidecar(self, uav: int, sidecar: Any, time: float | None) -> None:
         """The Sidecar of a mission this agent uploaded: the ground station decodes its read-back with it."""
         m = MissionSidecar(uav=uav, sidecar=sidecar.to_json(), time=time or 0.0)
-        self._sidecars[uav] = (m, self.wall() + RESEND_EVERY, RESENDS)
+        if RESENDS:
+            self._sidecars[uav] = (m, self.wall() + RESEND_EVERY, RESENDS)
         self._put_sidecar(uav, m)
 
     def _put_sidecar(self, uav: int, m: MissionSidecar) -> None:

@@ -66,29 +66,38 @@ def test_agent_outbox_to_ground_station_inbox_over_zenoh():
 
 
 def test_a_sidecar_lost_on_the_bus_is_sent_again_until_the_ground_station_has_it():
-    """The first put goes out before the ground station subscribes (lost, as a subscription that
-    reaches the router late loses it); the Outbox sends it again at its next due flush."""
+    """The first put is lost for sure: it goes through a router the ground station is not on (an
+    agent whose link to the ground station's router is down). Once the agent's bus reaches the
+    ground station's router again, the Outbox's next due flush sends the sidecar again, and it
+    arrives; a flush before it is due sends nothing."""
     hub, cfg = open_hub()
+    other, other_cfg = open_hub()
     gcs = Bus(hub, name="gcs")
     agent = Bus.open(BusConfig.client(cfg.endpoint), name="agent-4")
+    cut_off = Bus.open(BusConfig.client(other_cfg.endpoint), name="agent-4-cut-off")
     w = [100.0]
     try:
         _, sidecar = px4_mission()
-        out = Outbox(agent, "m", wall=lambda: w[0])
-        out.sidecar(4, sidecar, 31.5)                        # nobody listens yet: lost
         inbox, _ = gcs.inbox(K.all_sidecars("m"), (MissionSidecar,))
         probe = Outbox(agent, "m", wall=lambda: 0.0)
         assert wait_until(lambda: (probe.sidecar(9, sidecar, 0.0), inbox.qsize() > 0)[1])   # subscription live
-        while inbox.qsize():
-            assert inbox.get_nowait()[1].uav == 9                # the first send of UAV 4's never arrived
-        out.flush()                                          # not due yet: nothing (checked below by uav)
+        out = Outbox(cut_off, "m", wall=lambda: w[0])
+        out.sidecar(4, sidecar, 31.5)                        # to a router nobody of ours is on: lost
+        out.bus = agent                                      # the agent's link is back
+        out.flush()                                          # not due yet: nothing sent
         w[0] += RESEND_EVERY
         out.flush()
-        assert wait_until(lambda: inbox.qsize() > 0)
-        got = [m for _, m in (inbox.get_nowait() for _ in range(inbox.qsize()))]
-        assert [m.uav for m in got if m.uav == 4] == [4]
-        assert Sidecar.from_json(next(m for m in got if m.uav == 4).sidecar) == sidecar
+        heard = []
+
+        def take():
+            while inbox.qsize():
+                heard.append(inbox.get_nowait()[1])
+            return any(m.uav == 4 for m in heard)
+        assert wait_until(take)
+        got = [m for m in heard if m.uav == 4]
+        assert len(got) == 1 and got[0].time == 31.5 and Sidecar.from_json(got[0].sidecar) == sidecar
     finally:
+        cut_off.close()
         agent.close()
         gcs.close()
-
+        other.close()
