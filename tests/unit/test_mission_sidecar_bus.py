@@ -14,7 +14,7 @@ from swarmlink.bus.messages import DecodeError, MissionSidecar, decode, encode
 from swarmlink.mavlink.autopilots import PX4Multicopter
 from swarmlink.mavlink.carriers import Sidecar, mission_identity
 from swarmlink.mavlink.slackmeta import PX4_SIDECAR, MissionSchedule, MissionVisit, TargetMeta, encode_with_sidecar
-from vehicle_agent.outbox import Outbox
+from vehicle_agent.outbox import RESEND_EVERY, Outbox
 
 ORIGIN = (47.397742, 8.545594, 488.0)
 TIMEOUT = 15.0          # safety net only: loopback delivery takes well under a millisecond
@@ -63,3 +63,41 @@ def test_agent_outbox_to_ground_station_inbox_over_zenoh():
     finally:
         agent.close()
         gcs.close()
+
+
+def test_a_sidecar_lost_on_the_bus_is_sent_again_until_the_ground_station_has_it():
+    """The first put is lost for sure: it goes through a router the ground station is not on (an
+    agent whose link to the ground station's router is down). Once the agent's bus reaches the
+    ground station's router again, the Outbox's next due flush sends the sidecar again, and it
+    arrives; a flush before it is due sends nothing."""
+    hub, cfg = open_hub()
+    other, other_cfg = open_hub()
+    gcs = Bus(hub, name="gcs")
+    agent = Bus.open(BusConfig.client(cfg.endpoint), name="agent-4")
+    cut_off = Bus.open(BusConfig.client(other_cfg.endpoint), name="agent-4-cut-off")
+    w = [100.0]
+    try:
+        _, sidecar = px4_mission()
+        inbox, _ = gcs.inbox(K.all_sidecars("m"), (MissionSidecar,))
+        probe = Outbox(agent, "m", wall=lambda: 0.0)
+        assert wait_until(lambda: (probe.sidecar(9, sidecar, 0.0), inbox.qsize() > 0)[1])   # subscription live
+        out = Outbox(cut_off, "m", wall=lambda: w[0])
+        out.sidecar(4, sidecar, 31.5)                        # to a router nobody of ours is on: lost
+        out.bus = agent                                      # the agent's link is back
+        out.flush()                                          # not due yet: nothing sent
+        w[0] += RESEND_EVERY
+        out.flush()
+        heard = []
+
+        def take():
+            while inbox.qsize():
+                heard.append(inbox.get_nowait()[1])
+            return any(m.uav == 4 for m in heard)
+        assert wait_until(take)
+        got = [m for m in heard if m.uav == 4]
+        assert len(got) == 1 and got[0].time == 31.5 and Sidecar.from_json(got[0].sidecar) == sidecar
+    finally:
+        cut_off.close()
+        agent.close()
+        gcs.close()
+        other.close()
