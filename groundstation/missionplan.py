@@ -21,7 +21,7 @@ from swarmlink.mavlink.autopilots.storage import MissionStorage
 from swarmlink.mavlink.carriers import Sidecar
 from swarmlink.mavlink.items import MissionItem, mavlink
 from swarmlink.mavlink.slackmeta import (ARDUPILOT, Flavor, MissionFormatError, MissionSchedule, MissionVisit,
-                                         TargetMeta, decode, encode, encode_with_sidecar, round_hold)
+                                         WAIT_MIN, TargetMeta, decode, encode, encode_with_sidecar, round_hold)
 
 __all__ = ["schedule_of", "build_mission", "build_missions", "build_mission_with_sidecar", "decode_mission",
            "refusals", "plan_message", "MissionFormatError"]
@@ -46,7 +46,9 @@ def _target_id(v: Any) -> int:
 
 def schedule_of(scenario: Scenario, route: Any, version: int = 0, flavor: Flavor = ARDUPILOT) -> MissionSchedule:
     """The MissionSchedule of one planned route (`route.uav` id, `route.schedule` visits in order); the
-    hold at a target is the UAV type's work time as the flavor's autopilot keeps it (round_hold)."""
+    hold at a target is the UAV type's work time as the flavor's autopilot keeps it (round_hold, the
+    value the planner planned with), and a planned wait for a ready time (start - arrival) is a
+    NAV_DELAY at the target, so the mission flies the planned schedule."""
     uav = scenario.uav(int(getattr(route.uav, "id", route.uav)))
     work = round_hold(flavor, scenario.type_of(uav.id).work_time)
     visits = []
@@ -57,7 +59,9 @@ def schedule_of(scenario: Scenario, route: Any, version: int = 0, flavor: Flavor
                           latest_start=float(v.latest_start), start=float(v.start),
                           arrival=float(getattr(v, "arrival", v.start)), version=int(version))
         path = tuple(tuple(map(float, p)) for p in (getattr(v, "path", None) or ()))
-        visits.append(MissionVisit(meta=meta, position=target.position, hold=work, path=path))
+        wait = float(v.start) - float(getattr(v, "arrival", v.start))    # for a ready time: flown as a NAV_DELAY
+        visits.append(MissionVisit(meta=meta, position=target.position, hold=work, path=path,
+                                   wait=wait if wait >= WAIT_MIN else 0.0))
     ret = ()
     if scenario.mission.end == "return":
         home = tuple(tuple(map(float, p)) for p in (getattr(route, "home_path", None) or ()))

@@ -194,6 +194,8 @@ def report(rp: Replay, path_arg: str) -> str:
            f"  sim time {s['sim_time_s']:.1f} s, wall time {s['wall_time_s']:.1f} s, {rp.bus_samples} bus samples"]
     if rp.bad_events:
         out.append(f"  {rp.bad_events} unreadable event records skipped")
+    pvf = s["planned_vs_flown"]
+    vs = {r["target"]: r for r in pvf["targets"]}
     uavs = sorted(set(t.uavs) | set(range(1, s["vehicles"] + 1)) if s["vehicles"] else set(t.uavs))
     for u in uavs:
         ut = t.uavs.get(u)
@@ -208,10 +210,15 @@ def report(rp: Replay, path_arg: str) -> str:
             owner = e.get("owner")
             whose = f" (for {who(owner)})" if owner not in (None, u) else ""
             out.append(f"  target {e['target']:>3}{whose}: done t={e['time']:.1f}s  deadline {e['deadline']:.1f}s  "
-                       + ("LATE by %.1f s" % -margin if e["late"] else "ok, %.1f s to spare" % margin))
+                       + ("LATE by %.1f s" % -margin if e["late"] else "ok, %.1f s to spare" % margin)
+                       + _planned(vs.get(e["target"]) if vs.get(e["target"], {}).get("uav") == u else None))
     missing = s["targets"] - s["targets_completed"]
     if missing > 0:
         out.append(f"{missing} target(s) never completed")
+    if pvf["max_relative_error"] is not None:
+        out.append(f"Planned vs flown end ({len(pvf['targets'])} targets): max error "
+                   f"{100 * pvf['max_relative_error']:.2f}% ({pvf['max_error_s']:.1f} s at most), "
+                   f"median {100 * pvf['median_relative_error']:.2f}%")
     if t.requests:
         out.append(f"Collaboration: {len(t.requests)} requests, {len(t.granted)} granted, "
                    f"{len(t.failed)} without offer")
@@ -227,6 +234,15 @@ def report(rp: Replay, path_arg: str) -> str:
     out.append(f"Result: {s['targets_completed']}/{s['targets']} targets completed, {s['late_targets']} late, "
                f"{s['collaborations_granted']}/{s['collaboration_requests']} collaborations granted")
     return "\n".join(out)
+
+
+def _planned(row: dict | None) -> str:
+    """", planned t=... (error)" for a target's line of the report."""
+    if row is None:
+        return ""
+    rel = row["relative_error"]
+    return (f"; planned t={row['planned_end']:.1f}s ({row['error_s']:+.1f} s"
+            + ("" if rel is None else f", {100 * rel:.2f}%") + ")")
 
 
 def plot(rp: Replay, out: str) -> None:

@@ -45,7 +45,7 @@ from swarmlink.record.fsm import tap
 from vehicle_agent import predict
 from vehicle_agent.clock import MissionClock
 from vehicle_agent.mailbox import Mailbox
-from vehicle_agent.mission_edits import MissionEdits, MissionView
+from vehicle_agent.mission_edits import MissionEdits, MissionView, overdue_wait
 from vehicle_agent.motion import Motion
 from vehicle_agent.outbox import Outbox
 from vehicle_agent.profile import ProfileError, profile_from_dict
@@ -308,6 +308,9 @@ class VehicleAgent:
 
     def _track(self, now: float) -> None:
         s = self.view.schedule
+        late = overdue_wait(self.view, now)
+        if late is not None and self.edits.move_to(late):     # arrived late: the ready time has come
+            log.info("agent %s: ready time passed while waiting: on to item %s", self.uav, late)
         for v in s.visits:
             if v.waypoint_seq < self.view.seq and v.target not in self._finished:
                 self._finished.add(v.target)

@@ -40,6 +40,22 @@ class MissionView:
     hold_since: float | None = None
 
 
+LATE_WAIT = 2.0   # s past a visit's planned start at which a wait still running is cut short
+
+
+def overdue_wait(view: MissionView, now: float) -> int | None:
+    """The target waypoint to move on to when the vehicle still waits for a ready time that has passed.
+
+    A wait travels as a NAV_DELAY of the planned seconds (start - arrival), relative to when the vehicle
+    gets there; a vehicle that arrived late would wait longer than the ready time asks. Past the planned
+    start by LATE_WAIT (more than any undisturbed delay ends after it), the wait is ended: None otherwise."""
+    s = view.schedule
+    cur = s.at_seq(view.seq) if s is not None else None
+    if cur is None or cur.wait_seq < 0 or view.seq != cur.wait_seq or now < cur.meta.start + LATE_WAIT:
+        return None
+    return cur.waypoint_seq
+
+
 class MissionEdits:
     """client: the agent's MissionClient (the agent feeds it MAVLink); profile(): the UAV's profile;
     progress(now): where the vehicle is (predict.Progress); now(): mission time (None: unknown);
@@ -78,6 +94,14 @@ class MissionEdits:
         self._want_download = True
         if at is not None:
             self._next_download = at
+
+    def move_to(self, seq: int) -> bool:
+        """Make item `seq` the current one now (DO_SET_MISSION_CURRENT); False while a transfer runs."""
+        if self.op is not None:
+            return False
+        self.op = self.client.set_current(seq)
+        self.view.seq, self.view.hold_since = seq, None
+        return True
 
     def queue(self, actions: list) -> None:
         """The FSM's InsertWork / RemoveWork, applied in order."""

@@ -120,7 +120,10 @@ def forecast(p: UavProfile, s: MissionSchedule, pr: Progress) -> list[tuple[int,
                 pts = [pos] + [q for q, sq in zip(v.path, range(v.first_seq, v.waypoint_seq + 1)) if sq >= pr.seq]
             else:
                 pts = [pos] + list(v.path)
-            end = t + path_time(pts, p.cruise_speed, p.max_accel) + v.hold
+            arrive = t + path_time(pts, p.cruise_speed, p.max_accel)
+            if v.wait > 0:                     # a wait for its ready time: the work starts then at the earliest
+                arrive = max(arrive, v.meta.start)
+            end = arrive + v.hold
             out.append((v.target, end, 0))
         t, pos = out[-1][1], v.position
     return out

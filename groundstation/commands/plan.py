@@ -43,7 +43,9 @@ def register(p: argparse.ArgumentParser) -> None:
 
 
 def table(plan, scenario) -> str:
-    lines = [f"plan {scenario.mission.name}: objective {plan.objective}, solver {plan.solver} ({plan.status}"
+    phase = {"on_time": " (on time: the weighted cost among on-time plans)",
+             "least_late": " (least late: no on-time plan found)"}.get(plan.phase, "")
+    lines = [f"plan {scenario.mission.name}: objective {plan.objective}{phase}, solver {plan.solver} ({plan.status}"
              + (f", gap {plan.gap:.2%}" if plan.gap else "") + ")",
              f"  {'feasible' if plan.feasible else 'INFEASIBLE: late ' + str(list(plan.late_targets))}; "
              f"makespan {plan.makespan:.1f} s, distance {plan.total_distance:.1f} m, "

@@ -28,6 +28,7 @@ if TYPE_CHECKING:
     from groundstation.scenario import Scenario
 
 CLIMB_RATE = 2.5           # m/s the time allowance of the climb assumes
+SETTLED = 0.2             # m/s: a climb slower than this is over (the start altitude is held)
 
 
 def holds(link: VehicleLink, wait: Wait) -> bool:
@@ -68,7 +69,10 @@ class Launch:
                         climb / self.speed + 30, "waiting for every vehicle to leave the ground")
         self.timeline.mark(Phase.FLYING)
         self.plan_pub.publish()              # the agents read their missions while the vehicles climb
-        self.pump.until(lambda: all(v.link.altitude >= alt[v.uav] - 0.3 for v in self.vehicles.values()),
+        # at its altitude and no longer climbing: the plan has every UAV leave its start at mission time 0,
+        # and the last climber still 0.3 m short would start its mission up to ~0.6 s late
+        self.pump.until(lambda: all(v.link.altitude >= alt[v.uav] - 0.3 and abs(v.link.climb) < SETTLED
+                                    for v in self.vehicles.values()),
                         climb / self.speed + 30, "waiting for every vehicle to reach its start altitude")
 
     def start(self) -> None:

@@ -69,6 +69,7 @@ class VehicleLink:
         # telemetry
         self.position: Vec3 | None = None
         self.home_amsl: float | None = None      # its home's altitude above sea level (m)
+        self.climb = 0.0                          # its climb rate (m/s, up), GLOBAL_POSITION_INT's -vz
         self.custom_mode = -1
         self.base_mode = 0
         self.mode_name = "?"
@@ -172,6 +173,7 @@ class VehicleLink:
             self.boot_s, self._boot_wall = msg.time_boot_ms / 1000.0, now
             e, n, _ = geodetic_to_enu(msg.lat / 1e7, msg.lon / 1e7, self.origin[2], *self.origin)
             self.position = (e, n, msg.relative_alt / 1000.0)
+            self.climb = -msg.vz / 100.0
             self.home_amsl = (msg.alt - msg.relative_alt) / 1000.0
         elif t == "MISSION_CURRENT":
             self.seq, self.total = msg.seq, msg.total

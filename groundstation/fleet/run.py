@@ -52,6 +52,8 @@ def fly(scenario: Scenario, options: RunOptions = RunOptions(), *,
     try:
         say(f"planning {len(scenario.targets)} targets for {len(scenario.uavs)} UAVs")
         info.plan = plan = _plan(scenario, o)
+        say(f"plan: objective {plan.objective}" + (f", {plan.phase.replace('_', ' ')}" if plan.phase else "")
+            + (f", late targets {list(plan.late_targets)}" if plan.late_targets else ", every deadline met"))
         if o.foxglove:                      # before the recorder's first records: the plan drawn is latched
             viewer = _foxglove(o)
             info.foxglove = viewer.url

@@ -129,7 +129,8 @@ class Tracker:
         if v.meta.activities & ASSESS:
             deadline = self.deadlines.get(v.target, v.meta.deadline)
             out.append(("target_done", {"time": t, "uav": self.uav, "target": v.target, "deadline": deadline,
-                                        "late": bool(t > deadline), "owner": self.owner.get(v.target)}))
+                                        "late": bool(t > deadline), "owner": self.owner.get(v.target),
+                                        "planned_end": v.end}))
         if self.current_target == v.target:
             self.current_target = None
         return out

@@ -2,7 +2,9 @@
 
 Node numbering: targets are 0..N-1 (in scenario order), UAV m's start is node N+m. Flight times
 come from `swarmlink.flightmodel` (shortest path around the boxes, every corner a rest-to-rest
-stop), one matrix per UAV type; distances are flight distances. Flights are symmetric, so a leg
+stop), one matrix per UAV type; distances are flight distances. A UAV's work time at a target is
+what its autopilot will hold there (`slackmeta.kept_work`: ArduCopter keeps whole seconds), the
+same value the mission builder writes, so the planned schedule is the flown one. Flights are symmetric, so a leg
 back to a start (mission end "return") reads the same matrices.
 """
 from __future__ import annotations
@@ -17,6 +19,7 @@ import numpy as np
 
 from groundstation.scenario import Scenario
 from swarmlink.flightmodel import DEFAULT_MARGIN, PathOracle, leg_times, path_time
+from swarmlink.mavlink.slackmeta import kept_work
 
 # SetC rule (paper, eq. 12: "SetC_k identified statically by geographical proximity"): SetC_k is
 # the FLEX_K targets nearest to k by flight distance. A UAV m is a collaboration candidate for a
@@ -32,7 +35,7 @@ class Instance:
     uav_ids: tuple[int, ...]
     pos: np.ndarray            # (N+M, 3) node positions
     deadline: np.ndarray       # (N,)
-    work: np.ndarray           # (M,) detect + handle + assess of each UAV
+    work: np.ndarray           # (M,) detect + handle + assess of each UAV, as its autopilot holds it (kept_work)
     detect: np.ndarray         # (M,)
     handle: np.ndarray         # (M,)
     assess: np.ndarray         # (M,)
@@ -167,7 +170,7 @@ def build(scenario: Scenario, margin: float = DEFAULT_MARGIN, uav_starts: dict[i
     return Instance(
         scenario=scenario, target_ids=tids, uav_ids=uids, pos=pos,
         deadline=np.array([t.deadline for t in tgt], dtype=float),
-        work=np.array([t.work_time for t in types], dtype=float),
+        work=np.array([kept_work(t.autopilot, t.work_time) for t in types], dtype=float),
         detect=np.array([t.detect for t in types], dtype=float),
         handle=np.array([t.handle for t in types], dtype=float),
         assess=np.array([t.assess for t in types], dtype=float),

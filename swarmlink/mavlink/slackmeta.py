@@ -7,6 +7,8 @@ both sides agree on one layout. The layout (docs/mission-encoding-rules.md says 
     [home]        seq 0, ArduPilot only (PX4 keeps home outside the mission): NAV_WAYPOINT, MAV_FRAME_GLOBAL
     NAV_TAKEOFF   to the start altitude, over the start point
     per target:   NAV_WAYPOINT hold 0 for each path point routing around obstacles
+                  [a wait for the target's ready time: NAV_WAYPOINT at the target, hold 0 (the arrival),
+                   then NAV_DELAY param1 = the planned wait in seconds (float: both autopilots keep it)]
                   NAV_WAYPOINT at the target, param1 = hold = the work time of the UAV's activities there
                   the target's metadata items, if the flavor's carrier puts any in the mission:
                     script: 3 x MAV_CMD_DO_SEND_SCRIPT_MESSAGE (ArduPilot keeps them; carriers.script)
@@ -82,12 +84,24 @@ def round_hold(flavor: Flavor, hold: float) -> float:
     return float(hold)
 
 
+def kept_work(autopilot: str, work: float) -> float:
+    """The work time a UAV whose autopilot family is `autopilot` (a scenario's `[[uav_type]] autopilot`)
+    really holds at a target for a planned `work`: what the planner plans with and the mission builder
+    writes (ArduCopter stores a waypoint's hold as whole seconds, uint16; PX4 as a float)."""
+    from swarmlink.mavlink.autopilots import by_name     # the seam imports this package's carriers
+    return round_hold(flavor_for(by_name(autopilot)), work)
+
+
+WAIT_MIN = 1e-3   # s: a planned wait shorter than this is flown as none (NAV_DELAY needs seconds > 0)
+
+
 @dataclass(frozen=True)
 class MissionVisit:
     meta: TargetMeta
     position: Vec3                 # the target, local ENU metres
     hold: float                    # work time at the target (s): the waypoint's param1
     path: tuple[Vec3, ...] = ()    # ENU points flown from the previous point, ending at the target
+    wait: float = 0.0              # s held at the target before the work (a ready time): the NAV_DELAY
     # Where the visit sits in the mission (filled by encode/decode; not part of the value).
     first_seq: int = field(default=-1, compare=False)
     waypoint_seq: int = field(default=-1, compare=False)
@@ -100,6 +114,11 @@ class MissionVisit:
     @property
     def end(self) -> float:
         return self.meta.start + self.hold
+
+    @property
+    def wait_seq(self) -> int:
+        """The NAV_DELAY item of the wait (-1: none): it sits right before the target waypoint."""
+        return self.waypoint_seq - 1 if self.wait > 0 and self.waypoint_seq > 0 else -1
 
 
 @dataclass(frozen=True)
@@ -184,6 +203,8 @@ def _layout(schedule: MissionSchedule, o, flavor: Flavor):
         if not flavor.keeps_hold(v.hold):
             raise MissionFormatError(f"target {v.target}: hold {v.hold} s is not kept by {flavor.name} "
                                      f"(round it with slackmeta.round_hold first)")
+        if v.wait < 0 or not math.isfinite(v.wait):
+            raise MissionFormatError(f"target {v.target}: wait must be >= 0, got {v.wait}")
         pts = list(v.path)
         if pts and _close(pts[0], prev):
             pts = pts[1:]                   # a path that repeats the point it starts from
@@ -192,6 +213,10 @@ def _layout(schedule: MissionSchedule, o, flavor: Flavor):
         first = len(items)
         for p in pts:
             items.append(_pos_item(len(items), mavlink.MAV_CMD_NAV_WAYPOINT, p, o))
+        if v.wait >= WAIT_MIN:              # arrive, then wait there for the ready time, then work
+            items.append(_pos_item(len(items), mavlink.MAV_CMD_NAV_WAYPOINT, v.position, o))
+            items.append(MissionItem(seq=len(items), frame=FRAME_META, command=mavlink.MAV_CMD_NAV_DELAY,
+                                     param1=float(v.wait), param2=-1.0, param3=-1.0, param4=-1.0))
         waypoint = len(items)
         items.append(_pos_item(waypoint, mavlink.MAV_CMD_NAV_WAYPOINT, v.position, o, param1=v.hold))
         if codec is not None:
@@ -243,6 +268,7 @@ def decode(items: Iterable[MissionItem], origin, flavor: Flavor | None = None,
     start: Vec3 | None = None
     visits: list[MissionVisit] = []
     pending: list[MissionItem] = []     # waypoints since the previous visit
+    delays: dict[int, MissionItem] = {}  # NAV_DELAY items by seq (a wait before a target waypoint)
     group: list[MissionItem] = []       # consecutive metadata items of one target
     end = None
 
@@ -256,8 +282,12 @@ def decode(items: Iterable[MissionItem], origin, flavor: Flavor | None = None,
     def add_visit(meta: TargetMeta, meta_seq: int):
         nonlocal pending
         wp = pending[-1]
-        path = tuple(_enu(p, o) for p in pending)
+        wait = delays.get(wp.seq - 1)
+        arrive = len(pending) >= 2 and wait is not None and pending[-2].seq == wp.seq - 2
+        pts = pending[:-2] + pending[-1:] if arrive else pending      # the arrival point is the wait's
+        path = tuple(_enu(p, o) for p in pts)
         visits.append(MissionVisit(meta=meta, position=path[-1], hold=float(wp.param1), path=path,
+                                   wait=float(wait.param1) if arrive else 0.0,
                                    first_seq=pending[0].seq, waypoint_seq=wp.seq, meta_seq=meta_seq))
         pending = []
 
@@ -275,6 +305,8 @@ def decode(items: Iterable[MissionItem], origin, flavor: Flavor | None = None,
                 add_visit(by_wp.pop(it.seq).meta, it.seq)
         elif script.is_item(it) or user1.is_item(it):
             group.append(it)
+        elif c == mavlink.MAV_CMD_NAV_DELAY and it.param1 > 0:
+            delays[it.seq] = it
         elif c in _END_BY_CMD and end is None:
             end = _END_BY_CMD[c]
     if group:

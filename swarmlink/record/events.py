@@ -27,9 +27,11 @@ EVENTS: dict[str, tuple[str, dict[str, tuple[str, bool]]]] = {
     "activity": ("one activity (fly, detect, handle, assess) of a UAV on a target ended",
                  {"time": ("num", True), "uav": ("int", True), "target": ("int", True),
                   "activity": ("str", True), "start": ("num", True), "end": ("num", True)}),
-    "target_done": ("a target's assess ended; late = after its deadline; owner = the planned UAV",
+    "target_done": ("a target's assess ended; late = after its deadline; owner = the planned UAV; planned_end = "
+                    "the end its UAV's mission was planned for (mission s)",
                     {"time": ("num", True), "uav": ("int", True), "target": ("int", True),
-                     "deadline": ("num", True), "late": ("bool", True), "owner": ("int?", False)}),
+                     "deadline": ("num", True), "late": ("bool", True), "owner": ("int?", False),
+                     "planned_end": ("num", False)}),
     "collab_request": ("a UAV at risk asked for help",
                        {"time": ("num", True), "request_id": ("str", True), "uav": ("int", True),
                         "target": ("int", True), "deadline": ("num", False),

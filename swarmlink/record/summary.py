@@ -11,15 +11,18 @@ Definitions (the result keys of docs/runtime.md, "The result"):
   collaboration_requests  distinct request ids of collab_request events
   collaborations_granted  distinct request ids of collab_granted events
   sim_time_s, wall_time_s from the run_summary event (else the last event time / 0.0)
+  planned_vs_flown        each target's planned and flown end and their error (swarmlink.record.flown)
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 from typing import Any
 
+from swarmlink.record.flown import FlownVsPlanned
+
 RUN_KEYS = ("scenario", "vehicles", "targets", "targets_completed", "late_targets",
             "collaboration_requests", "collaborations_granted", "sim_time_s", "wall_time_s",
-            "mcap", "messages_recorded")
+            "mcap", "messages_recorded", "planned_vs_flown")
 
 
 @dataclass
@@ -46,6 +49,7 @@ class RunTally:
         self.run_summary: dict[str, Any] | None = None
         self.last_time = 0.0
         self.events = 0
+        self.flown = FlownVsPlanned()
 
     def _uav(self, uid: int) -> UavTally:
         t = self.uavs.get(uid)
@@ -57,6 +61,8 @@ class RunTally:
         """One validated event (as `record_events.validate` returns it)."""
         self.events += 1
         kind = ev["kind"]
+        if kind in ("plan", "replan", "target_done"):
+            self.flown.add(ev)
         t = ev.get("time")
         if isinstance(t, (int, float)) and kind != "run_summary":
             self.last_time = max(self.last_time, float(t))
@@ -105,4 +111,5 @@ class RunTally:
             "wall_time_s": float(rs.get("wall_time_s", 0.0)),
             "mcap": mcap,
             "messages_recorded": int(messages_recorded),
+            "planned_vs_flown": self.flown.summary(),
         }

@@ -9,8 +9,11 @@ import time
 import pytest
 from scenario_files import toml
 
+# target 2 is workable from t = 30 s only (a ready time): whoever takes it arrives sooner and must wait
+READY, WORK = 30.0, 10.0
 SCENARIO = toml("replay-it", uavs={1: (0, 0, 30), 2: (150, 150, 30)},
-                targets={1: ((60, 0, 30), 150.0), 2: ((60, 120, 30), 80.0), 3: ((150, 90, 30), 100.0)})
+                targets={1: ((60, 0, 30), 150.0), 2: ((60, 120, 30), 80.0), 3: ((150, 90, 30), 100.0)}) \
+    .replace("deadline = 80.0", f"deadline = 80.0\nready = {READY}")
 
 
 def swarm(*args, timeout=180):
@@ -36,6 +39,16 @@ def test_replay_json_of_a_real_run_equals_the_runs_json(scenario, tmp_path):
     assert json.loads(rp.stdout.strip().splitlines()[-1]) == ran
     human = swarm("replay", mcap)
     assert "Result: 3/3 targets completed" in human.stdout and "uav1 rx:" in human.stdout
+    # planned against flown, from the recording: each target's planned end (target_done.planned_end) and
+    # the end seen; the ready target's work was flown after its wait (a NAV_DELAY), not on arrival
+    pvf = ran["planned_vs_flown"]
+    rows = {r["target"]: r for r in pvf["targets"]}
+    assert sorted(rows) == [1, 2, 3]
+    for r in rows.values():
+        assert abs(r["error_s"] - (r["flown_end"] - r["planned_end"])) <= 0.0015 and r["relative_error"] >= 0.0
+    assert rows[2]["planned_end"] >= READY + WORK - 1e-3 and rows[2]["flown_end"] >= READY + WORK - 0.5
+    assert pvf["max_relative_error"] == max(r["relative_error"] for r in rows.values())
+    assert "Planned vs flown end (3 targets)" in human.stdout and "planned t=" in human.stdout
 
 
 def test_a_sigkilled_run_leaves_a_recoverable_recording(scenario, tmp_path):

@@ -43,7 +43,9 @@ def test_arrival_starts_the_hold_and_reached_waypoint_ends_it():
     acts = [(f["activity"], f["start"], f["end"]) for k, f in ev if k == "activity"]
     assert acts == [("detect", 8.0, 10.0), ("handle", 10.0, 13.0), ("assess", 13.0, 18.5)]
     done = ev[-1][1]
-    assert done == {"time": 18.5, "uav": 3, "target": 1, "deadline": 40.0, "late": False, "owner": 3}
+    # planned_end: the visit's planned start (0) + its hold (10), what the mission was built to fly
+    assert done == {"time": 18.5, "uav": 3, "target": 1, "deadline": 40.0, "late": False, "owner": 3,
+                    "planned_end": 10.0}
     assert tr.reached(v1.waypoint_seq, 19.0) == []                    # a repeat (PX4 sends ten) counts once
     ev = tr.current(v2.waypoint_seq + 4, 35.0)                        # v2's REACHED was lost: past it
     assert kinds(ev)[0] == "target_start" and ev[-1][1]["late"] is True and ev[-1][1]["owner"] == 1

@@ -292,7 +292,9 @@ def test_old_format_recordings_still_replay(tmp_path, capsys):
     from swarmlink.record.tlog import export_tlog
     rp = replay.load(OLD, tracks=True)
     got = replay.run_json(rp, OLD)
-    assert {k: v for k, v in got.items() if k != "mcap"} == {
+    pvf = got["planned_vs_flown"]                 # from the recorded plan: its events carry no planned_end
+    assert [r["target"] for r in pvf["targets"]] == [1, 2, 3] and pvf["max_relative_error"] >= 0.0
+    assert {k: v for k, v in got.items() if k not in ("mcap", "planned_vs_flown")} == {
         "scenario": "synth", "vehicles": 2, "targets": 3, "targets_completed": 3, "late_targets": 0,
         "collaboration_requests": 1, "collaborations_granted": 1, "sim_time_s": 82.983, "wall_time_s": 74.685,
         "messages_recorded": 1352}
