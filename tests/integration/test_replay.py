@@ -28,7 +28,7 @@ def test_replay_json_equals_the_runs_own_json(run, capsys):
     assert got == res.expected == res.live
     assert list(got) == ["scenario", "vehicles", "targets", "targets_completed", "late_targets",
                          "collaboration_requests", "collaborations_granted", "sim_time_s", "wall_time_s",
-                         "mcap", "messages_recorded"]
+                         "mcap", "messages_recorded", "planned_vs_flown"]
 
 
 def test_human_summary(run, capsys):

@@ -14,7 +14,7 @@ from groundstation import liverun
 from groundstation.cli import main
 
 KEYS = ["scenario", "vehicles", "targets", "targets_completed", "late_targets", "collaboration_requests",
-        "collaborations_granted", "sim_time_s", "wall_time_s", "mcap", "messages_recorded"]
+        "collaborations_granted", "sim_time_s", "wall_time_s", "mcap", "messages_recorded", "planned_vs_flown"]
 
 
 def test_demo_keeps_every_deadline_with_collaboration(tmp_path, capsys, monkeypatch):
