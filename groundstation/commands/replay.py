@@ -10,10 +10,12 @@ from groundstation.commands.common import (BAD_INPUT, FAILED, CliError, add_foxg
 HELP = "summarise, plot, export or republish an MCAP recording"
 DESCRIPTION = """Summarise a recording made by `swarm run --record` (or any recorder user), from the file alone.
 
-Without options: a human summary (per UAV targets done against deadlines, collaborations, link
-statistics). --json prints the same keys as `swarm run --json`. A truncated or damaged file (e.g. a
-run killed mid-flight) is read up to its last complete chunk: the summary covers what was read, the
-reason is printed on stderr and the exit status is 1. --check exits 4 when a re-run decision differs.
+Without options: a human summary (per UAV targets done against deadlines and against their planned
+ends, collaborations, link statistics). --json prints the same keys as `swarm run --json` (with
+planned_vs_flown: each target's planned and flown end, the max and median relative error). A
+truncated or damaged file (e.g. a run killed mid-flight) is read up to its last complete chunk: the
+summary covers what was read, the reason is printed on stderr and the exit status is 1. --check exits
+4 when a re-run decision differs.
 --foxglove serves the recording to Foxglove as a live run (the channels `swarm run --foxglove` serves),
 once a viewer has subscribed, paced by --speed: Foxglove, Open connection -> Foxglove WebSocket ->
 the ws:// URL printed."""
