@@ -80,6 +80,7 @@ class VehicleLink:
         self.last_hb_sim: float | None = None
         self.boot_s: float | None = None
         self._boot_wall = 0.0
+        self._report_s = 1.0                      # s of its clock between two position reports (measured)
         self.statustext: list[str] = []
         # ask for a HEARTBEAT with our first datagram (MAV_CMD_REQUEST_MESSAGE) instead of waiting up
         # to a second for the vehicle's own 1 Hz one; a vehicle that does not support it sends
@@ -91,7 +92,10 @@ class VehicleLink:
         """The vehicle's clock (s since boot), extrapolated a little between telemetry messages."""
         if self.boot_s is None:
             return None
-        return self.boot_s + min((self.wall() - self._boot_wall) * self.speed, 0.25 * max(1.0, self.speed / 5))
+        # never past its next report: a vehicle whose report is late has not advanced its clock (a stalled
+        # emulator on a loaded machine, a delayed link), and a REACHED stamped then would be late by the gap
+        cap = min(0.25 * max(1.0, self.speed / 5), max(self._report_s, 0.05))
+        return self.boot_s + min((self.wall() - self._boot_wall) * self.speed, cap)
 
     @property
     def armed(self) -> bool:
@@ -170,7 +174,10 @@ class VehicleLink:
             self.last_hb_wall = now
             self.last_hb_sim = self.sim_now()
         elif t == "GLOBAL_POSITION_INT":
-            self.boot_s, self._boot_wall = msg.time_boot_ms / 1000.0, now
+            boot = msg.time_boot_ms / 1000.0
+            if self.boot_s is not None and boot > self.boot_s:
+                self._report_s = min(boot - self.boot_s, 1.0)     # its report period, in its own seconds
+            self.boot_s, self._boot_wall = boot, now
             e, n, _ = geodetic_to_enu(msg.lat / 1e7, msg.lon / 1e7, self.origin[2], *self.origin)
             self.position = (e, n, msg.relative_alt / 1000.0)
             self.climb = -msg.vz / 100.0
