@@ -87,7 +87,8 @@ def round_hold(flavor: Flavor, hold: float) -> float:
 def kept_work(autopilot: str, work: float) -> float:
     """The work time a UAV whose autopilot family is `autopilot` (a scenario's `[[uav_type]] autopilot`)
     really holds at a target for a planned `work`: what the planner plans with and the mission builder
-    writes (ArduCopter stores a waypoint's hold as whole seconds, uint16; PX4 as a float)."""
+    writes. ArduCopter stores a waypoint's hold as uint16 whole seconds and ends it when the whole
+    seconds since reaching the waypoint reach it (`ModeAuto::verify_nav_wp`); PX4 keeps the float."""
     from swarmlink.mavlink.autopilots import by_name     # the seam imports this package's carriers
     return round_hold(flavor_for(by_name(autopilot)), work)
 
