@@ -9,8 +9,8 @@ import time
 import pytest
 from scenario_files import toml
 
-# target 2 is workable from t = 30 s only (a ready time): whoever takes it arrives sooner and must wait
-READY, WORK = 30.0, 10.0
+# target 2 is workable from t = 40 s only (a ready time): whoever takes it arrives sooner and must wait
+READY, WORK = 40.0, 10.0
 SCENARIO = toml("replay-it", uavs={1: (0, 0, 30), 2: (150, 150, 30)},
                 targets={1: ((60, 0, 30), 150.0), 2: ((60, 120, 30), 80.0), 3: ((150, 90, 30), 100.0)}) \
     .replace("deadline = 80.0", f"deadline = 80.0\nready = {READY}")
