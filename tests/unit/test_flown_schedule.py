@@ -148,11 +148,21 @@ def test_the_tracker_starts_the_work_after_the_wait():
 
 
 def test_no_wait_no_delay_item_and_sub_millisecond_waits_are_none():
+    from dataclasses import replace
+
+    from swarmlink.mavlink.slackmeta import ARDUPILOT_SCRIPT, WAIT_MIN, encode
     s = scenario()
     p = plan(s, objective="time", seed=0, max_iter=2000)
     missions, _ = fleet_missions(s, p, autopilots_of(s))
     assert all(it.command != M.MAV_CMD_NAV_DELAY for items in missions.values() for it in items)
     assert by_name("ardupilot").storage.first_refusal(missions[1]) is None
+    sched = decode(missions[1], s.mission.origin, ARDUPILOT_SCRIPT)
+    # NAV_DELAY needs param1 > 0 (0 or less means "until a time of day" to ArduPilot): a wait below
+    # WAIT_MIN is none, one above it an item
+    for wait, delays in ((WAIT_MIN / 2, 0), (WAIT_MIN * 2, 1)):
+        one = replace(sched, visits=(replace(sched.visits[0], wait=wait),) + sched.visits[1:])
+        items = encode(one, s.mission.origin, ARDUPILOT_SCRIPT)
+        assert sum(it.command == M.MAV_CMD_NAV_DELAY for it in items) == delays
 
 
 def test_the_agent_ends_a_wait_the_ready_time_has_outrun():
