@@ -56,6 +56,8 @@ def fly(scenario: Scenario, options: RunOptions = RunOptions(), *,
             say(f"Foxglove live view on {viewer.url} (Foxglove: Open connection -> Foxglove WebSocket)")
         say(f"planning {len(scenario.targets)} targets for {len(scenario.uavs)} UAVs")
         info.plan = plan = _plan(scenario, o)
+        say(f"plan: objective {plan.objective}" + (f", {plan.phase.replace('_', ' ')}" if plan.phase else "")
+            + (f", late targets {list(plan.late_targets)}" if plan.late_targets else ", every deadline met"))
         rec, extra = _recorder(scenario, plan, o, viewer)
         if emb is not None:
             say(f"starting the emulator ({len(scenario.uavs)} vehicles, speed x{o.speed:g}), "
