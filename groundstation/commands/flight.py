@@ -93,7 +93,7 @@ def run_options(args: argparse.Namespace):
                       connect=connect, zenoh_connect=args.zenoh_connect, zenoh_listen=args.zenoh_listen,
                       zenoh_secure=args.zenoh_secure, horizon=args.horizon, signing_key=signing_key(args),
                       plan_iterations=args.iterations, objective=args.objective,
-                      connect_timeout=args.connect_timeout)
+                      connect_timeout=args.connect_timeout, resume=getattr(args, "resume", False))
 
 
 def exit_status(result: dict, info) -> int:
@@ -112,7 +112,7 @@ def execute(args: argparse.Namespace, scenario_path: str, human_intro: str | Non
     from groundstation.commands.liveview import LiveView
     from groundstation.fleet import FleetError
     from groundstation.fleet.ops import status_snapshot
-    from groundstation.fleet.run import RunInfo, fly
+    from groundstation.fleet.run import ResumeError, RunInfo, fly
     from swarmlink.bus.config import BusConfigError
     from swarmlink.mavlink.transport import TransportError
 
@@ -129,6 +129,8 @@ def execute(args: argparse.Namespace, scenario_path: str, human_intro: str | Non
     info = RunInfo()
     try:
         result = fly(s, opts, on_status=on_status, on_phase=on_phase, info=info)
+    except ResumeError as e:                        # nothing to resume: nothing started
+        raise CliError(str(e), BAD_INPUT) from None
     except KeyboardInterrupt:
         _print_so_far(args, info)                   # the run started: what it did until now (status 130)
         raise

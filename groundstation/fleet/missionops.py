@@ -108,6 +108,10 @@ class MissionOps:
                 pass                                   # another mission's: kept for the read-back it belongs to
         return True
 
+    def heard_sidecars(self, uav: int) -> list[Sidecar]:
+        """The sidecars agents published of this vehicle's missions, newest first (a run-state keeps them)."""
+        return list(self._heard.get(uav, ()))
+
     def pending(self, uav: int) -> MissionSchedule | None:
         """The schedule waiting to be uploaded, if any (what the vehicle will fly)."""
         return self._of[uav].pending

@@ -65,6 +65,7 @@ class RunOptions:
     zenoh_listen: str | None = None         # host the bus on this endpoint
     zenoh_secure: str | None = None         # a `swarm router --secure DIR` bus, as identity "gcs"
     signing_key: bytes | None = None        # MAVLink 2 signing
+    resume: bool = False                    # pick up the swarm of a `--connect` run whose ground station died
     # the embedded emulator and agents
     agents: bool = True
     agent_config: Any = None                # swarmlink.collab Config for the embedded agents

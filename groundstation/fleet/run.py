@@ -19,6 +19,7 @@ from typing import Any, Callable
 from groundstation import liverun
 from groundstation.fleet.errors import FleetError
 from groundstation.fleet.options import RunOptions
+from groundstation.fleet.runstate import ResumeError, resumed, same_plan, state_writer
 from groundstation.fleet.runtime import Fleet
 from groundstation.scenario import Scenario, dumps
 
@@ -44,19 +45,27 @@ class RunInfo:
 def fly(scenario: Scenario, options: RunOptions = RunOptions(), *,
         on_fleet: Callable[[Fleet], None] | None = None, on_status: Callable[[Fleet], None] | None = None,
         on_phase: Callable[[str], None] | None = None, info: RunInfo | None = None) -> dict:
+    """ResumeError (a ValueError) before anything starts when `options.resume` finds nothing to resume."""
     o = options
     info = info if info is not None else RunInfo()
     say = on_phase or log.info
+    prior = None
+    if o.resume:                            # the run to pick up, and the settings it was flown with
+        o, prior = resumed(scenario, o)
+        say(f"resuming the run of pid {prior.doc.get('pid')} (its recording {prior.mcap or 'unknown'})")
     emb = _embedded(scenario, o) if o.connect is None else None   # its child processes start while we plan
-    rec = bus = fleet = live = viewer = None
+    rec = bus = fleet = live = viewer = writer = None
+    finished = False
     try:
         say(f"planning {len(scenario.targets)} targets for {len(scenario.uavs)} UAVs")
         info.plan = plan = _plan(scenario, o)
+        if prior is not None:
+            same_plan(plan, prior)
         if o.foxglove:                      # before the recorder's first records: the plan drawn is latched
             viewer = _foxglove(o)
             info.foxglove = viewer.url
             say(f"Foxglove live view on {viewer.url} (Foxglove: Open connection -> Foxglove WebSocket)")
-        rec, extra = _recorder(scenario, plan, o, viewer)
+        rec, extra = _recorder(scenario, plan, o, viewer, prior)
         if emb is not None:
             say(f"starting the emulator ({len(scenario.uavs)} vehicles, speed x{o.speed:g}), "
                 f"{'agents, ' if o.agents else ''}Zenoh hub")
@@ -72,7 +81,9 @@ def fly(scenario: Scenario, options: RunOptions = RunOptions(), *,
             live = liverun.register(scenario.mission.name, info.endpoint, rec.path)   # one file per run
         info.fleet = fleet = Fleet(scenario, plan, addresses, bus=bus, recorder=rec, options=o.fleet_options(),
                                    on_status=on_status, on_lost=emb.stop_agent if emb is not None else None,
-                                   signing_key=o.signing_key, run_extra=extra)
+                                   signing_key=o.signing_key, run_extra=extra, prior=prior)
+        if emb is None:                     # vehicles that outlive this process: a run-state to resume from
+            fleet.state_writer = writer = state_writer(scenario, plan, o, fleet, rec, info.endpoint, prior)
         if on_fleet is not None:
             on_fleet(fleet)
         say(f"connecting to {len(addresses)} vehicles; the live run is on Zenoh {info.endpoint}")
@@ -81,10 +92,17 @@ def fly(scenario: Scenario, options: RunOptions = RunOptions(), *,
         except (FleetError, KeyboardInterrupt):
             info.result = _so_far(fleet)        # the run started: its JSON so far, for the caller to print
             raise
+        finished = True
         if emb is not None:
             info.agent_errors = emb.agent_errors()
         return result
     finally:
+        if writer is not None:
+            if finished:
+                writer.remove()             # nothing left to resume
+            elif writer.writes:
+                log.warning("the missions fly on: `swarm run %s --resume` picks the run up (%s)",
+                            scenario.source or scenario.mission.name, writer.path)
         if live is not None:
             liverun.unregister(live)
         if fleet is not None:
@@ -143,14 +161,17 @@ def _plan(scenario: Scenario, o: RunOptions):
                 max_iter=o.plan_iterations)
 
 
-def _recorder(scenario: Scenario, plan, o: RunOptions, sink=None):
+def _recorder(scenario: Scenario, plan, o: RunOptions, sink=None, prior=None):
     """The run's recorder (with `sink`, the live view, from its first record) with its metadata written,
-    and the metadata extras (the runtime re-writes them)."""
+    and the metadata extras (the runtime re-writes them). A resumed run's names the recording it
+    continues (`resumes`)."""
     from swarmlink.record.recorder import Recorder
     rec = Recorder(o.record or default_record_path(scenario))
     if sink is not None:
         rec.add_sink(sink)
     extra = {"speed": o.speed, "collab": o.collab, "source": scenario.source}
+    if prior is not None:
+        extra["resumes"] = prior.mcap
     try:
         rec.write_run_info(scenario=scenario.mission.name, vehicles=len(scenario.uavs),
                            targets=len(scenario.targets), seed=o.seed, scenario_toml=dumps(scenario),
@@ -178,4 +199,4 @@ def _bus(o: RunOptions):
     return Bus(session, name="gcs"), cfg.endpoint
 
 
-__all__ = ["fly", "RunInfo", "RunOptions", "FleetError", "default_record_path"]
+__all__ = ["fly", "RunInfo", "RunOptions", "FleetError", "ResumeError", "default_record_path"]

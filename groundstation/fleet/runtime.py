@@ -30,6 +30,7 @@ from groundstation.fleet.placer import Placer
 from groundstation.fleet.planpub import PlanPublisher
 from groundstation.fleet.prepare import Preparation, autopilots_of, fleet_missions
 from groundstation.fleet.progress import Progress
+from groundstation.fleet.resume import Prior, Reattach, Rejoin, carry_over
 from groundstation.fleet.state import (MissionClock, RunLog, RunState, RunStatus, Targets, Timeline, Vehicle,
                                        Vehicles)
 from groundstation.fleet.track import Tracker
@@ -43,9 +44,12 @@ class Fleet:
     def __init__(self, scenario: Scenario, plan, addresses: dict[int, str], *, bus=None, recorder=None,
                  options: FleetOptions = FleetOptions(), on_lost: Callable[[int], None] | None = None,
                  on_status: Callable[[Fleet], None] | None = None, signing_key: bytes | None = None,
-                 wall: Callable[[], float] = time.monotonic, run_extra: dict | None = None):
+                 wall: Callable[[], float] = time.monotonic, run_extra: dict | None = None,
+                 prior: Prior | None = None):
         """on_lost(uav) when a vehicle is declared lost; on_status(fleet) every status period;
-        run_extra: the recording's run metadata extras (written again if operators add targets)."""
+        run_extra: the recording's run metadata extras (written again if operators add targets);
+        prior: the run-state of a run to resume (groundstation.fleet.resume): the vehicles' missions are
+        read back instead of uploaded, and nothing takes off or starts."""
         missing = sorted(u.id for u in scenario.uavs if u.id not in addresses)
         if missing:
             raise FleetError(f"no MAVLink address for UAV(s) {missing}")
@@ -53,18 +57,21 @@ class Fleet:
         origin = (o.lat, o.lon, o.alt)
         name = scenario.mission.name
         self.autopilots = autopilots_of(scenario)
+        self.state_writer = None               # a StateWriter (groundstation.fleet.runstate), set by fly()
         self.io = FleetIO({u: a for u, a in addresses.items() if any(x.id == u for x in scenario.uavs)},
                           origin, speed=options.speed, recorder=recorder, signing_key=signing_key, wall=wall,
                           autopilots=self.autopilots)
         try:
-            self._wire(scenario, plan, origin, name, bus, recorder, options, on_lost, on_status, wall, run_extra)
+            self._wire(scenario, plan, origin, name, bus, recorder, options, on_lost, on_status, wall, run_extra,
+                       prior)
         except BaseException:
             if getattr(self, "placer", None) is not None:
                 self.placer.close()            # its worker process
             self.io.close()
             raise
 
-    def _wire(self, scenario, plan, origin, name, bus, recorder, options, on_lost, on_status, wall, run_extra):
+    def _wire(self, scenario, plan, origin, name, bus, recorder, options, on_lost, on_status, wall, run_extra,
+              prior):
         # the shared run state
         self.targets = targets = Targets.of(scenario)
         owner = {v.target: r.uav for r in plan.routes for v in r.schedule}
@@ -85,7 +92,9 @@ class Fleet:
                        "flight paths around obstacles")
         # while flying: transfers, progress, placement, lost links, added targets
         uploads, sidecars = fleet_missions(scenario, plan, self.autopilots)   # each for its autopilot, checked
-        missions = MissionOps(vehicles, scenario, origin, log, clock, wall, sidecars)
+        self.missions = missions = MissionOps(vehicles, scenario, origin, log, clock, wall, sidecars)
+        if prior is not None:
+            carry_over(prior, targets, vehicles, log, missions)
         progress = Progress(vehicles, targets, log, clock, missions)
         self.placer = placer = Placer(scenario, plan, vehicles, targets, missions, log)
         placer.replanner.start()               # its worker imports the planner while the run connects
@@ -106,17 +115,29 @@ class Fleet:
         self.status = StatusBoard(name, run, clock, targets, vehicles, tally, recorder, bus)
         plan_pub = PlanPublisher(bus, scenario, plan, clock, vehicles, wall, sidecars)
         # the phases over one selector loop
-        chores = Chores(run, plan_pub, self.operator, self.status,
-                        (lambda: on_status(self)) if on_status is not None else None, options.status_period, wall)
+        chores = Chores(run, plan_pub, self.operator, self.status, lambda: self._status_tick(on_status),
+                        options.status_period, wall)
         pump = Pump(self.io, chores)
-        prep = Preparation(vehicles, uploads, scenario, targets, log, self.phases, options, wall, sidecars)
-        launch = Launch(scenario, vehicles, self.io, pump, run, clock, self.phases, plan_pub, options.speed)
+        if prior is None:
+            prep = Preparation(vehicles, uploads, scenario, targets, log, self.phases, options, wall, sidecars)
+            launch = Launch(scenario, vehicles, self.io, pump, run, clock, self.phases, plan_pub, options.speed)
+        else:
+            prep = Reattach(vehicles, targets, missions, log, self.phases, options, wall)
+            launch = Rejoin(prior, run, clock, self.phases, plan_pub)
         self.loop = RunLoop(run=run, pump=pump, preparation=prep, launch=launch, links=links, adds=adds,
                             missions=missions, placer=placer, custody=custody, clock=clock, targets=targets,
                             vehicles=vehicles, chores=chores,
-                            horizon=options.horizon, plan_end=plan.makespan, takeoff=options.takeoff,
+                            horizon=options.horizon, plan_end=plan.makespan,
+                            takeoff=options.takeoff and prior is None,
                             grace=recorder is not None and bus is not None)
         self.outcome = Outcome(scenario, plan, recorder, log, clock, self.phases, targets, vehicles, run_extra)
+
+    def _status_tick(self, on_status: Callable[[Fleet], None] | None) -> None:
+        """Every status period: the run-state file (when kept) and the caller's hook."""
+        if self.state_writer is not None:
+            self.state_writer.tick()
+        if on_status is not None:
+            on_status(self)
 
     # -- the run -------------------------------------------------------------------------------
     def run(self) -> dict:
