@@ -60,7 +60,7 @@ class Prior:
             self.lost = {int(u) for u in doc.get("lost", [])}
             self.written_off = {int(u) for u in doc.get("written_off", [])}
             self.sidecars = {int(u): [str(s) for s in cars] for u, cars in doc.get("sidecars", {}).items()}
-            collab = doc.get("collab", {})
+            collab = doc.get("collab_rounds", {})
             self.collab = [dict(e) for e in collab.get("requests", []) + collab.get("granted", [])]
             self.recordings = [str(p) for p in doc.get("recordings", [])]
         except (KeyError, TypeError, ValueError, AttributeError) as e:

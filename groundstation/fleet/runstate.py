@@ -153,7 +153,7 @@ class StateWriter:
                     lost=sorted(v.uav for v in self.vehicles.values() if v.lost),
                     written_off=sorted(v.uav for v in self.vehicles.values() if v.written_off),
                     sidecars=cars,
-                    collab={"requests": list(getattr(ta, "requests", {}).values()),
+                    collab_rounds={"requests": list(getattr(ta, "requests", {}).values()),
                             "granted": list(getattr(ta, "granted", {}).values())})
 
     def tick(self) -> None:
