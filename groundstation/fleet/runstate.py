@@ -31,6 +31,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable
 
 from groundstation import liverun
+from groundstation.fleet.state import RunState
 
 if TYPE_CHECKING:
     from groundstation.fleet.options import RunOptions
@@ -158,8 +159,8 @@ class StateWriter:
 
     def tick(self) -> None:
         """Written when something that matters changed since the last write (never fatal)."""
-        if not self.clock.started:
-            return                          # nothing to resume before the missions started
+        if not self.clock.started or self.run.state not in (RunState.FLYING, RunState.FINISHED):
+            return                          # nothing to resume before the missions flew (or were re-attached)
         fp = self._fingerprint()
         if fp == self._last:
             return
