@@ -72,10 +72,14 @@ class Prior:
         return self.recordings[-1] if self.recordings else ""
 
 
-def carry_over(prior: Prior, targets: Targets, vehicles: Vehicles, log_: RunLog, missions: MissionOps) -> None:
+def carry_over(prior: Prior, targets: Targets, vehicles: Vehicles, log_: RunLog, missions: MissionOps,
+               clock: MissionClock | None = None) -> None:
     """What the dead ground station knew, into this run: its added targets, epochs, the targets done
     (recorded again, so this recording's summary covers the whole mission), its collaboration rounds,
-    the vehicles it had lost, each vehicle's clock at mission time 0 and the PX4 sidecars it knew."""
+    the vehicles it had lost, the clocks at mission time 0 (what is logged while re-attaching has its
+    mission time) and the PX4 sidecars it knew."""
+    if clock is not None:
+        clock.start_sim = prior.start_sim
     for tid, pos, dl in prior.added:
         targets.add(tid, pos, dl)
     targets.next_id = max(targets.next_id, prior.next_id)
@@ -155,7 +159,7 @@ class Reattach:
                 other = v.link.family_mismatch()
                 if other:
                     raise FleetError(f"UAV {u}: {other}; set `autopilot` on its [[uav_type]]")
-                self.log.event("link", time=0.0, uav=u, state=LinkState.UP.value)
+                self.log.event("link", time=self.log.clock.now(), uav=u, state=LinkState.UP.value)
                 self._read(u)
         quiet = [u for u, s in self.stage.items() if s is Stage.QUIET]
         if not quiet and not self.timeline.has(Phase.CONNECTED):
@@ -171,6 +175,9 @@ class Reattach:
         done = all(s is Stage.READY for s in self.stage.values())
         if done and not self.timeline.has(Phase.VERIFIED):
             self.timeline.mark(Phase.VERIFIED)
+            read = sum(1 for v in self.vehicles.values() if not v.lost)
+            self.log.say(f"re-attached: {read} missions read back, each the run's, {self.wall() - self.t0:.1f} s "
+                         "after the first look")
         return done
 
     def _read(self, u: int) -> None:

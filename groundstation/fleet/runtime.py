@@ -94,7 +94,7 @@ class Fleet:
         uploads, sidecars = fleet_missions(scenario, plan, self.autopilots)   # each for its autopilot, checked
         self.missions = missions = MissionOps(vehicles, scenario, origin, log, clock, wall, sidecars)
         if prior is not None:
-            carry_over(prior, targets, vehicles, log, missions)
+            carry_over(prior, targets, vehicles, log, missions, clock)
         progress = Progress(vehicles, targets, log, clock, missions)
         self.placer = placer = Placer(scenario, plan, vehicles, targets, missions, log)
         placer.replanner.start()               # its worker imports the planner while the run connects

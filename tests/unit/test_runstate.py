@@ -178,3 +178,32 @@ def test_a_mission_not_of_the_run_is_named():
     assert "not one of the run's" in why(_visit(9, (50.0, 0.0, 20.0), 100.0))
     assert "the run's is at" in why(_visit(5, (80.0, 0.0, 20.0), 100.0))
     assert "deadline 90 s" in why(_visit(5, (50.0, 0.0, 20.0), 90.0))
+
+
+def test_what_the_dead_run_knew_is_carried_into_the_new_recording():
+    """Its targets done and collaboration rounds are recorded again (the summary covers the whole
+    mission, each counted once), its added targets and lost vehicles are this run's."""
+    from groundstation.fleet.resume import carry_over
+    from groundstation.fleet.state import RunLog
+    from groundstation.fleet.track import Tracker
+    from swarmlink.record.summary import RunTally
+    s = loads(SCENARIO)
+    targets = Targets.of(s)
+    vehicles = Vehicles({1: Vehicle(1, None, Tracker(1, None, (2.0, 2.0, 2.0), targets.deadlines))})
+    tally = RunTally("rs-unit", 1, 1)
+    log = RunLog(None, tally, MissionClock(vehicles))
+    done = {"time": 30.0, "uav": 1, "target": 5, "deadline": 100.0, "late": False, "owner": 1}
+    req = {"kind": "collab_request", "time": 20.0, "request_id": "r1", "uav": 1, "target": 5}
+    granted = {"kind": "collab_granted", "time": 21.0, "request_id": "r1", "uav": 1, "helper": 1, "target": 5}
+    prior = Prior(_doc(s, 1, done=[done], added=[{"target": 6, "position": [1, 2, 3], "deadline": 70}],
+                       epochs={"5": 2}, next_id=7, lost=[1], written_off=[1],
+                       collab_rounds={"requests": [req, {"kind": "collab_request", "time": "late"}],
+                                      "granted": [granted]}), "f.json")
+    carry_over(prior, targets, vehicles, log, None)
+    assert targets.done == {5: done} and vehicles[1].tracker.done == {5}
+    assert targets.deadlines == {5: 100.0, 6: 70.0} and targets.new_id() == 7 and targets.epochs == {5: 2}
+    assert vehicles[1].lost and vehicles[1].written_off and vehicles[1].start_sim == 12.5
+    got = tally.summary("", 0)
+    assert (got["targets_completed"], got["collaboration_requests"], got["collaborations_granted"]) == (1, 1, 1)
+    carry_over(prior, targets, vehicles, log, None)                 # twice: still counted once
+    assert tally.summary("", 0)["targets_completed"] == 1
