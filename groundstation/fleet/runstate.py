@@ -200,6 +200,9 @@ def resumed(scenario: Scenario, o: RunOptions) -> tuple[RunOptions, Prior]:
         raise ResumeError(f"{scenario.source or scenario.mission.name} is not the scenario the run of pid "
                           f"{doc.get('pid')} flew (same mission name {scenario.mission.name!r}, other content): "
                           "resume it with the scenario it was started with")
+    if doc.get("signed") and o.signing_key is None:
+        raise ResumeError(f"the run of pid {doc.get('pid')} signed its MAVLink (its vehicles accept only signed "
+                          "packets): give --signing-key or --signing-passphrase again (the run-state holds no key)")
     try:
         p = doc["plan"]
         connect = o.connect or {int(u): str(a) for u, a in doc["connect"].items()}
@@ -233,7 +236,7 @@ def state_writer(scenario: Scenario, plan, o: RunOptions, fleet: Fleet, recorder
                      "plan_time": o.plan_time, "routes": _routes(plan)},
             "speed": o.speed, "collab": o.collab, "connect": {str(u): a for u, a in (o.connect or {}).items()},
             "zenoh_connect": o.zenoh_connect, "zenoh_secure": o.zenoh_secure,
-            "hosted_bus": None if o.zenoh_connect else endpoint,
+            "hosted_bus": None if o.zenoh_connect else endpoint, "signed": o.signing_key is not None,
             "recordings": (prior.recordings if prior is not None else []) + [recorder.path]}
     return StateWriter(new_path(), base, fleet.targets, fleet.vehicles, fleet.clock, fleet.run_status,
                        fleet.missions.sidecars, fleet.missions.heard_sidecars, recorder.tally,

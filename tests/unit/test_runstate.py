@@ -114,6 +114,15 @@ def test_another_scenario_under_the_same_name_is_refused(runtime):
         resumed(other, RunOptions(resume=True))
 
 
+def test_a_signed_run_is_resumed_only_with_its_key(runtime):
+    s = loads(SCENARIO)
+    _put(runtime, "state-1-1-0.json", _doc(s, _dead_pid(), signed=True))
+    with pytest.raises(ResumeError, match="give --signing-key"):
+        resumed(s, RunOptions(resume=True))
+    o, _ = resumed(s, RunOptions(resume=True, signing_key=bytes(32)))
+    assert o.signing_key == bytes(32)
+
+
 def test_a_damaged_state_is_a_clear_error(runtime):
     s = loads(SCENARIO)
     _put(runtime, "state-1-1-0.json", _doc(s, _dead_pid(), plan={"seed": "x"}))
