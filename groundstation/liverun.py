@@ -12,7 +12,9 @@ file whose process is gone is stale and ignored (and removed).
     find(mission=None)           -> the one run meant (LiveRunError: none, or several and no way to tell)
 
 The directory: $SWARM_RUNTIME_DIR, else $XDG_RUNTIME_DIR/swarm-bridge, else <tmp>/swarm-bridge-<uid>,
-created private to the user (0700).
+created private to the user (0700). The run-state files `swarm run --resume` reads live there too
+(state-*.json, groundstation.fleet.runstate); unlike a live-run file, one whose process is gone is
+what a resume looks for, so it is never removed as stale.
 """
 from __future__ import annotations
 
