@@ -200,6 +200,9 @@ def resumed(scenario: Scenario, o: RunOptions) -> tuple[RunOptions, Prior]:
         raise ResumeError(f"{scenario.source or scenario.mission.name} is not the scenario the run of pid "
                           f"{doc.get('pid')} flew (same mission name {scenario.mission.name!r}, other content): "
                           "resume it with the scenario it was started with")
+    if o.record and any(os.path.abspath(o.record) == os.path.abspath(str(r)) for r in doc.get("recordings", [])):
+        raise ResumeError(f"--record {o.record} is a recording of the run being resumed: it would be overwritten; "
+                          "the resumed run records into a new file (it names the one it continues)")
     if doc.get("signed") and o.signing_key is None:
         raise ResumeError(f"the run of pid {doc.get('pid')} signed its MAVLink (its vehicles accept only signed "
                           "packets): give --signing-key or --signing-passphrase again (the run-state holds no key)")

@@ -114,6 +114,13 @@ def test_another_scenario_under_the_same_name_is_refused(runtime):
         resumed(other, RunOptions(resume=True))
 
 
+def test_the_recording_resumed_is_never_overwritten(runtime):
+    s = loads(SCENARIO)
+    _put(runtime, "state-1-1-0.json", _doc(s, _dead_pid()))
+    with pytest.raises(ResumeError, match="would be overwritten"):
+        resumed(s, RunOptions(resume=True, record="/x/../x/first.mcap"))
+
+
 def test_a_signed_run_is_resumed_only_with_its_key(runtime):
     s = loads(SCENARIO)
     _put(runtime, "state-1-1-0.json", _doc(s, _dead_pid(), signed=True))
