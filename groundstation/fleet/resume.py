@@ -63,6 +63,7 @@ class Prior:
             collab = doc.get("collab_rounds", {})
             self.collab = [dict(e) for e in collab.get("requests", []) + collab.get("granted", [])]
             self.recordings = [str(p) for p in doc.get("recordings", [])]
+            self.mission_time = float(doc.get("mission_time", 0.0))   # the dead run's last look (a lower bound)
         except (KeyError, TypeError, ValueError, AttributeError) as e:
             raise FleetError(f"the run-state file {path} is damaged ({type(e).__name__}: {e})") from None
 
@@ -132,9 +133,11 @@ class Reattach:
     """Preparation's place on a resumed run (the same begin / advance / timeout the run loop calls)."""
 
     def __init__(self, vehicles: Vehicles, targets: Targets, missions: MissionOps, log: RunLog,
-                 timeline: Timeline, options: FleetOptions, wall: Callable[[], float]):
+                 timeline: Timeline, options: FleetOptions, wall: Callable[[], float], since: float = 0.0):
+        """since: the mission time of the dead run's last look (what it had not seen done was done later)."""
         self.vehicles, self.targets, self.missions, self.log, self.timeline, self.wall = \
             vehicles, targets, missions, log, timeline, wall
+        self.since = since
         self.connect_timeout, self.window = options.connect_timeout, options.window
         self.stage = {u: Stage.QUIET for u in vehicles}
         self.ops: dict[int, Any] = {}
@@ -205,7 +208,28 @@ class Reattach:
         v.tracker.set_schedule(schedule)
         for vis in schedule.visits:
             self.targets.epochs[vis.target] = max(self.targets.epochs.get(vis.target, 0), vis.meta.version)
+        self._done_unseen(v)
         self._move(u, Stage.READY)
+
+    def _done_unseen(self, v) -> None:
+        """Targets the vehicle has left behind (its MISSION_CURRENT is past them) that the dead run did
+        not see done: done while no ground station ran, at a time between its last look and now. Late
+        only if the deadline was before that last look; between the two nobody knows (counted on time,
+        as a restarted agent counts work it finds done, and said in a warning)."""
+        now = v.mission_time()
+        if now is None or v.tracker.seq < 0:
+            return                          # no MISSION_CURRENT yet: Progress reports them when it comes
+        unknown = []
+        for f in done_unseen(v.tracker, v.tracker.seq, self.since, now, self.targets.deadlines):
+            if self.targets.record_done(f):
+                v.tracker.done.add(f["target"])
+                self.log.event("target_done", **f)
+                if self.since < f["deadline"] < now:
+                    unknown.append(f["target"])
+        if unknown:
+            self.log.say(f"UAV {v.uav}: targets {unknown} were done while no ground station ran, between "
+                         f"{self.since:.1f} s and {now:.1f} s: whether before their deadlines is unknown "
+                         "(counted on time)", "warning")
 
     def mismatch(self, schedule) -> str:
         """Why `schedule` is not a mission of this run ("" when it is)."""
@@ -220,6 +244,19 @@ class Reattach:
             if abs(vis.meta.deadline - tg.deadlines[t]) > DEADLINE_TOLERANCE:
                 return f"target {t} has deadline {vis.meta.deadline:g} s, the run's is {tg.deadlines[t]:g} s"
         return ""
+
+
+def done_unseen(tracker, seq: int, since: float, now: float, deadlines: dict[int, float]) -> list[dict]:
+    """target_done fields of the visits behind MISSION_CURRENT `seq` its tracker has not seen done:
+    time `now` (the upper bound), late only when the deadline was before `since` (the lower bound)."""
+    out = []
+    for vis in (tracker.schedule.visits if tracker.schedule is not None else ()):
+        if vis.target in tracker.done or seq <= vis.waypoint_seq:
+            continue
+        dl = deadlines.get(vis.target, vis.meta.deadline)
+        out.append({"time": now, "uav": tracker.uav, "target": vis.target, "deadline": dl, "late": bool(dl < since),
+                    "owner": tracker.owner.get(vis.target)})
+    return out
 
 
 class Rejoin:

@@ -12,7 +12,8 @@ collaboration rounds counted so far and the recordings of the run.
 
 One JSON file per run beside the live-run files (groundstation.liverun.runtime_dir), written
 atomically (a temporary file, then os.replace: a kill mid-write leaves the previous state) when what
-it holds changed, looked at every status period. The run removes it when it ends by itself; it stays
+it holds changed, looked at every status period, and at least every REFRESH s with the mission time
+(a target it had not seen done by then was done later). The run removes it when it ends by itself; it stays
 when the ground station was killed, or interrupted or failed while the vehicles fly their missions.
 
     path, doc = find_resumable("demo")       # ResumeError: none, or its ground station still runs
@@ -42,6 +43,7 @@ if TYPE_CHECKING:
 
 log = logging.getLogger("groundstation.fleet")
 FORMAT = 1
+REFRESH = 1.0              # wall s: written at least this often (its mission time bounds what was done after)
 
 
 class ResumeError(ValueError):
@@ -124,6 +126,7 @@ class StateWriter:
             path, base, targets, vehicles, clock, run
         self.sidecars, self.heard, self.tally, self.replaces = sidecars, heard, tally, replaces
         self._last: Any = None
+        self._at = 0.0
         self.writes = 0
 
     def _fingerprint(self) -> tuple:
@@ -145,6 +148,7 @@ class StateWriter:
             if got:
                 cars[str(u)] = [s.to_json() for s in got]
         return dict(self.base, pid=os.getpid(), saved=time.time(), state=self.run.state.value,
+                    mission_time=self.clock.now(),
                     clock={"start_sim": self.clock.start_sim,
                            "by_uav": {str(v.uav): v.start_sim for v in self.vehicles.values()}},
                     done=[tg.done[t] for t in sorted(tg.done)],
@@ -162,14 +166,14 @@ class StateWriter:
         if not self.clock.started or self.run.state not in (RunState.FLYING, RunState.FINISHED):
             return                          # nothing to resume before the missions flew (or were re-attached)
         fp = self._fingerprint()
-        if fp == self._last:
+        if fp == self._last and time.monotonic() - self._at < REFRESH:
             return
         try:
             _write(self.path, self.document())
         except (OSError, TypeError, ValueError) as e:
             log.warning("run-state %s not written: %s", self.path, e)
             return
-        self._last, self.writes = fp, self.writes + 1
+        self._last, self.writes, self._at = fp, self.writes + 1, time.monotonic()
         if self.replaces is not None:       # this run carries the mission on now
             try:
                 self.replaces.unlink()

@@ -144,9 +144,15 @@ class _Tally:
     granted: dict = {}
 
 
+class _Unheard:
+    """A vehicle link that has heard nothing yet (no clock)."""
+    def sim_now(self):
+        return None
+
+
 def _shared(scenario):
     targets = Targets.of(scenario)
-    vehicles = Vehicles({1: Vehicle(1, None, None)})
+    vehicles = Vehicles({1: Vehicle(1, _Unheard(), None)})
     return targets, vehicles, MissionClock(vehicles), RunStatus(RunState.FLYING)
 
 
@@ -223,3 +229,18 @@ def test_what_the_dead_run_knew_is_carried_into_the_new_recording():
     assert (got["targets_completed"], got["collaboration_requests"], got["collaborations_granted"]) == (1, 1, 1)
     carry_over(prior, targets, vehicles, log, None)                 # twice: still counted once
     assert tally.summary("", 0)["targets_completed"] == 1
+
+
+def test_targets_done_while_no_ground_station_ran_are_bounded_in_time():
+    """Behind MISSION_CURRENT and not seen done by the dead run: done between its last look and now.
+    Reported at now; late only when the deadline was before the last look (between: unknown, on time)."""
+    from groundstation.fleet.resume import done_unseen
+    from groundstation.fleet.track import Tracker
+    visits = tuple(replace(_visit(t, (10.0 * t, 0.0, 20.0), dl), waypoint_seq=seq)
+                   for t, dl, seq in ((1, 30.0, 2), (2, 50.0, 4), (3, 90.0, 6), (4, 95.0, 8)))
+    tr = Tracker(1, MissionSchedule(start=(0.0, 0.0, 20.0), visits=visits), (2.0, 2.0, 2.0),
+                 {1: 30.0, 2: 50.0, 3: 90.0, 4: 95.0}, owner={1: 1, 2: 1, 3: 2, 4: 1})
+    tr.done.add(1)                                       # the dead run saw it
+    got = done_unseen(tr, 7, since=60.0, now=80.0, deadlines=tr.deadlines)   # flying to target 4's waypoint
+    assert [(f["target"], f["time"], f["late"], f["owner"]) for f in got] == [(2, 80.0, True, 1), (3, 80.0, False, 2)]
+    assert done_unseen(tr, 2, 60.0, 80.0, tr.deadlines) == []                # at target 1's waypoint: nothing behind
