@@ -9,13 +9,14 @@ the run did not make would be a guess. How far each vehicle got comes from its M
 MISSION_ITEM_REACHED afterwards (groundstation.fleet.progress), who owns which target after handovers
 from the agents' Claims (groundstation.fleet.custody). What only the ground station knew comes from
 its run-state file (groundstation.fleet.runstate): the clocks at mission time 0, the targets done and
-added, epochs, lost vehicles, the collaboration rounds so far. A target done while no ground station
-ran is reported when the vehicle is first heard past it: its time is then an upper bound.
+added, epochs, lost vehicles, the collaboration rounds so far, its last look's mission time. A target
+done while no ground station ran is reported when its vehicle is first found past it (`done_unseen`):
+at that time, an upper bound, and late only if its deadline came before the dead run's last look.
 
     quiet --heard--> reading --matches the run--> ready       (a vehicle the run had lost: ready at once)
 
     prior = Prior(doc)                            # the run-state document
-    carry_over(prior, targets, vehicles, log)     # targets done and added, lost vehicles, into this run
+    carry_over(prior, targets, vehicles, log, missions, clock)   # done, added, lost, clocks, sidecars
     Reattach(...) / Rejoin(...)                   # RunLoop's preparation / launch on a resumed run
 """
 from __future__ import annotations
