@@ -142,6 +142,7 @@ class Reattach:
         self.connect_timeout, self.window = options.connect_timeout, options.window
         self.stage = {u: Stage.QUIET for u in vehicles}
         self.ops: dict[int, Any] = {}
+        self.placing: dict[int, Any] = {}     # uav -> its decoded mission, waiting for a MISSION_CURRENT
         self.attempts = {u: 0 for u in vehicles}
         self.timeout = options.connect_timeout + 60 + 0.4 * len(vehicles)
         self.t0 = wall()
@@ -176,6 +177,8 @@ class Reattach:
             if op.done:
                 del self.ops[u]
                 self._finished(u, op)
+        for u in list(self.placing):
+            self._place(u)
         done = all(s is Stage.READY for s in self.stage.values())
         if done and not self.timeline.has(Phase.VERIFIED):
             self.timeline.mark(Phase.VERIFIED)
@@ -206,9 +209,18 @@ class Reattach:
         if bad:
             raise FleetError(f"UAV {u}: its mission is not one this run uploaded: {bad}")
         v.items = items
-        v.tracker.set_schedule(schedule)
         for vis in schedule.visits:
             self.targets.epochs[vis.target] = max(self.targets.epochs.get(vis.target, 0), vis.meta.version)
+        self.placing[u] = schedule          # tracked once a MISSION_CURRENT says where the vehicle is
+        self._place(u)
+
+    def _place(self, u: int) -> None:
+        """The vehicle tracked along its mission, once its MISSION_CURRENT is known (the tracker keeps the
+        seq while it has no schedule): what lies behind it is reported first, in bounded time."""
+        v = self.vehicles[u]
+        if v.tracker.seq < 0:
+            return
+        v.tracker.set_schedule(self.placing.pop(u))
         self._done_unseen(v)
         self._move(u, Stage.READY)
 
@@ -218,8 +230,8 @@ class Reattach:
         only if the deadline was before that last look; between the two nobody knows (counted on time,
         as a restarted agent counts work it finds done, and said in a warning)."""
         now = v.mission_time()
-        if now is None or v.tracker.seq < 0:
-            return                          # no MISSION_CURRENT yet: Progress reports them when it comes
+        if now is None:
+            return
         unknown = []
         for f in done_unseen(v.tracker, v.tracker.seq, self.since, now, self.targets.deadlines):
             if self.targets.record_done(f):
