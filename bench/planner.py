@@ -125,7 +125,7 @@ def run_ortools(inst, budget):
 
 
 def kernel_rates(budget: float) -> None:
-    """SISR steps in `budget` s at 200 targets / 10 UAVs, with and without numba (a child
+    """SISR steps in `budget` CPU-seconds at 200 targets / 10 UAVs, with and without numba (a child
     process with SWARM_NO_NUMBA=1), after one short warm-up run (numba compiles, or loads its cache)."""
     import os
     import subprocess
@@ -133,11 +133,12 @@ def kernel_rates(budget: float) -> None:
             "from groundstation.planner import build, kernel; from groundstation.planner.sisr import RuinRecreate; "
             "from groundstation.planner.listsched import earliest_finish; "
             "inst = build(B.instance(B.generator(), 200, 10, False, 14)); rr = RuinRecreate(inst, seed=0); "
-            "rr.run(earliest_finish(inst), time_limit=None, max_iter=300); t = time.perf_counter(); "
-            "r = rr.run(earliest_finish(inst), time_limit=%r); "
-            "print(kernel.COMPILED, r.iterations, round(r.distance, 1), round(time.perf_counter() - t, 2))"
+            "rr.run(earliest_finish(inst), time_limit=None, max_iter=300); t = time.process_time(); "
+            "r = rr.run(earliest_finish(inst), time_limit=%r, clock=time.process_time); "
+            "print(kernel.COMPILED, r.iterations, round(r.distance, 1), round(time.process_time() - t, 2))"
             ) % (str(ROOT), str(ROOT / "bench"), budget)
-    print("# SISR steps at 200 targets / 10 UAVs: compiled kernels against the numpy fallback")
+    print(f"# SISR steps at 200 targets / 10 UAVs in {budget:g} CPU-seconds (process time: a shared machine "
+          "does not skew the ratio): compiled kernels against the numpy fallback")
     print(f"{'compiled':>8} {'steps':>8} {'steps/s':>8} {'distance':>10}")
     for env in ({}, {"SWARM_NO_NUMBA": "1"}):
         out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,

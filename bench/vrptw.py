@@ -4,6 +4,7 @@
     .venv/bin/python bench/vrptw.py                          # every kept instance, 60 s per solver
     .venv/bin/python bench/vrptw.py --only R1_10_1,C1_10_1 --budget 10
     .venv/bin/python bench/vrptw.py --per-group 3 --budget 60 # the first 3 of each group
+    .venv/bin/python bench/vrptw.py --set gh1000 --part 1/2      # every other instance (two processes)
 
 Instances: bench/data/ (see its README: the Gehring-Homberger 1000-customer sets as PyVRP's
 Instances repository holds them, VRPLIB format, with their best-known .sol files; Solomon's text
@@ -23,6 +24,7 @@ import importlib.util
 import dataclasses
 import gzip
 import math
+import os
 import sys
 import tempfile
 import time
@@ -258,13 +260,25 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--set", dest="folder", help="one folder of bench/data only (gh1000, solomon)")
     ap.add_argument("--no-anchors", action="store_true", help="ours only (no PyVRP, no OR-Tools)")
+    ap.add_argument("--part", default="1/1", metavar="K/N",
+                    help="only the K-th of every N instances (N processes, each its share, every solver per "
+                         "instance one after another so that all three see the same load)")
+    ap.add_argument("--combine", nargs="+", metavar="FILE",
+                    help="solve nothing: the group means over the instance rows of these earlier outputs")
     a = ap.parse_args()
+    if a.combine:
+        return summary(combine(a.combine))
+    k, _, n = a.part.partition("/")
+    if not (k.isdigit() and n.isdigit() and 1 <= int(k) <= int(n)):
+        ap.error(f"--part wants K/N with 1 <= K <= N, got {a.part!r}")
+    todo = files(a.only, a.per_group, a.folder)[int(k) - 1::int(n)]
     warm_up()
-    print(f"# VRPTW tables: distance (DIMACS, one decimal), gap to best-known; {a.budget:g} s per solver")
+    print(f"# VRPTW tables: distance (DIMACS, one decimal), gap to best-known; {a.budget:g} s per solver; "
+          f"part {a.part}; load average at start {os.getloadavg()[0]:.2f} (`load`: at the end of each row)")
     print(f"{'instance':>10} {'n':>5} {'veh':>4} {'bks':>10} {'ours':>10} {'gap%':>7} {'pyvrp':>10} {'gap%':>7} "
-          f"{'ortools':>10} {'gap%':>7}  feasible(o/p/t)")
+          f"{'ortools':>10} {'gap%':>7}  feasible(o/p/t) load")
     gaps: dict[str, dict[str, list[float]]] = {}
-    for path in files(a.only, a.per_group, a.folder):
+    for path in todo:
         v = read_vrplib(path) if ".vrp" in path.name else read_solomon(path)
         row = {"ours": run_ours(v, a.budget, a.seed)}
         if not a.no_anchors:
@@ -280,7 +294,26 @@ def main() -> None:
             cells.append(f"{dist:10.1f} {gap:7.2f}")
         flags = "/".join("y" if row.get(k, (0, False))[1] else "n" for k in ("ours", "pyvrp", "ortools"))
         bks = f"{v.bks:10.1f}" if v.bks else f"{'-':>10}"
-        print(f"{v.name:>10} {len(v.xy) - 1:5d} {v.vehicles:4d} {bks} {' '.join(cells)}  {flags}", flush=True)
+        print(f"{v.name:>10} {len(v.xy) - 1:5d} {v.vehicles:4d} {bks} {' '.join(cells)}  {flags:>15} "
+              f"{os.getloadavg()[0]:.2f}", flush=True)
+    summary(gaps)
+
+
+def combine(paths: list[str]) -> dict[str, dict[str, list[float]]]:
+    """The gaps of the instance rows printed by earlier runs (e.g. the parts of a --part run)."""
+    gaps: dict[str, dict[str, list[float]]] = {}
+    for path in paths:
+        for line in Path(path).read_text().splitlines():
+            f = line.split()
+            if len(f) < 11 or line.startswith("#") or not f[1].isdigit():
+                continue
+            for k, col in (("ours", 5), ("pyvrp", 7), ("ortools", 9)):
+                if f[col] != "nan":
+                    gaps.setdefault(group(f[0]), {}).setdefault(k, []).append(float(f[col]))
+    return gaps
+
+
+def summary(gaps: dict[str, dict[str, list[float]]]) -> None:
     print()
     print(f"{'group':>10} {'count':>5} {'ours gap%':>10} {'pyvrp gap%':>11} {'ortools gap%':>13}")
     widths = (("ours", 10), ("pyvrp", 11), ("ortools", 13))

@@ -14,7 +14,12 @@ from groundstation.planner.instance import Instance
 from groundstation.planner.kernel import OWN, RDIST, RLEN, RLOAD, RWARP, SUCC
 
 TOL = 0.5 * LATE_TOL   # internal deadline tolerance, stricter than the evaluator's
-NEAR = 40              # places tried for an insertion: next to each of a target's NEAR nearest targets
+NEAR = 64              # places tried for an insertion: next to each of a target's NEAR nearest targets
+NEAR_LARGE = 100       # the same from LARGE_N targets on. Why: with deadlines and ready times the
+LARGE_N = 500          # nearest few often hold no place that keeps them, and more places pay for the
+                       # slower steps. Measured at an equal CPU time: R1_10_1 (20 s, seed 0) gap 12.0% with
+                       # 20, 7.0% with 40, 6.4% with 64, 4.4% with 100; RC1_10_1 4.4% with 40, 4.0% with
+                       # 64; u200x10 (5 s, seeds 0-2) 0.34%, 0.21%, 0.87% shorter with 64 than with 40
 ADJ = 200              # targets a ruin may reach from its seed, nearest first
 
 
@@ -37,10 +42,13 @@ def chain(d: np.ndarray) -> np.ndarray:
     return out
 
 
-def static(inst: Instance, near: int = NEAR, perm: np.ndarray | None = None) -> tuple:
+def static(inst: Instance, near: int | None = None, perm: np.ndarray | None = None) -> tuple:
     """The instance as the kernels read it (see rrstep.refresh_route for the order), its targets
-    renumbered by `perm` (kernel index i is target perm[i])."""
+    renumbered by `perm` (kernel index i is target perm[i]); `near` places per insertion (default
+    NEAR, NEAR_LARGE from LARGE_N targets on)."""
     n, M = inst.n, inst.m
+    if near is None:
+        near = NEAR if n < LARGE_N else NEAR_LARGE
     perm = np.arange(n) if perm is None else perm
     inv = np.empty(n, dtype=np.int64)
     inv[perm] = np.arange(n)

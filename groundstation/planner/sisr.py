@@ -35,6 +35,9 @@ FREEZE = 0.5           # from this share of the budget on, prices only rise. Why
 T0_REL, TF_REL = 3.0, 0.03    # temperatures, relative to the mean nearest-neighbour distance
 LANES = 4              # searches run side by side at first (see run)
 LANE_SHARE = 0.2       # share of the budget they take turns in
+ONE_LANE_N = 500       # from this many targets, one search from the start. Why: there a budget of a
+                       # minute buys too few steps for four; measured on R1_10_1 (1000 targets) at an
+                       # equal 300k steps, seeds 0 and 1: 0.45% and 0.70% shorter with one lane
 DESCENT = 0.03         # share of a time budget left for the final descent
 CHUNK = 64             # steps per compiled call between clock readings
 LAM_HARD = 1e6         # price of a violation while descending: a move that breaks a limit never pays
@@ -150,13 +153,14 @@ class RuinRecreate:
     def run(self, routes: list[list[int]], time_limit: float | None = 5.0, max_iter: int | None = None,
             lanes: int | None = None, clock: Callable[[], float] = time.perf_counter) -> Result:
         """Anneal from `routes`; stops at `time_limit` s (read from `clock`) or after `max_iter`
-        steps in all. For the first LANE_SHARE of the budget `lanes` searches take turns, then the
-        best of them goes on alone. The best plan that keeps every limit is returned, else the
-        least violating one, after a greedy descent."""
+        steps in all. For the first LANE_SHARE of the budget `lanes` searches take turns (by
+        default LANES, one from ONE_LANE_N targets on), then the best of them goes on alone. The
+        best plan that keeps every limit is returned, else the least violating one, after a greedy
+        descent."""
         start = clock()
         seed_rng(self.seed)
         pool = [self._lane(routes if k % 2 == 0 else self.insertion_plan())
-                for k in range(max(1, LANES if lanes is None else lanes))]
+                for k in range(max(1, (LANES if self.n < ONE_LANE_N else 1) if lanes is None else lanes))]
         if self.n < 2:
             s = pool[0][0]
             return Result(s.routes(), s.distance, 0, 0, s.feasible)
