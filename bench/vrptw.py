@@ -241,6 +241,15 @@ def files(only: str | None, per_group: int | None, folder: str | None = None) ->
     return out
 
 
+def share(paths: list[Path], part: str) -> list[Path]:
+    """The K-th of every N paths for part "K/N" (in the groups' order, so each part gets about as
+    many of each group)."""
+    k, _, n = part.partition("/")
+    if not (k.isdigit() and n.isdigit() and 1 <= int(k) <= int(n)):
+        raise ValueError(f"--part wants K/N with 1 <= K <= N, got {part!r}")
+    return paths[int(k) - 1::int(n)]
+
+
 def warm_up() -> None:
     """Compile (or load from numba's cache) the search kernels before any timed run."""
     from groundstation.planner.listsched import earliest_finish
@@ -268,10 +277,10 @@ def main() -> None:
     a = ap.parse_args()
     if a.combine:
         return summary(combine(a.combine))
-    k, _, n = a.part.partition("/")
-    if not (k.isdigit() and n.isdigit() and 1 <= int(k) <= int(n)):
-        ap.error(f"--part wants K/N with 1 <= K <= N, got {a.part!r}")
-    todo = files(a.only, a.per_group, a.folder)[int(k) - 1::int(n)]
+    try:
+        todo = share(files(a.only, a.per_group, a.folder), a.part)
+    except ValueError as e:
+        ap.error(str(e))
     warm_up()
     print(f"# VRPTW tables: distance (DIMACS, one decimal), gap to best-known; {a.budget:g} s per solver; "
           f"part {a.part}; load average at start {os.getloadavg()[0]:.2f} (`load`: at the end of each row)")
@@ -284,32 +293,45 @@ def main() -> None:
         if not a.no_anchors:
             row["pyvrp"] = run_pyvrp(path, v, a.budget, a.seed)
             row["ortools"] = run_ortools(v, a.budget)
-        g = group(v.name)
-        cells = []
-        for k in ("ours", "pyvrp", "ortools"):
-            dist, ok, _ = row.get(k, (math.nan, False, 0.0))
-            gap = 100.0 * (dist - v.bks) / v.bks if v.bks and ok else math.nan
-            if math.isfinite(gap):
-                gaps.setdefault(g, {}).setdefault(k, []).append(gap)
-            cells.append(f"{dist:10.1f} {gap:7.2f}")
-        flags = "/".join("y" if row.get(k, (0, False))[1] else "n" for k in ("ours", "pyvrp", "ortools"))
-        bks = f"{v.bks:10.1f}" if v.bks else f"{'-':>10}"
-        print(f"{v.name:>10} {len(v.xy) - 1:5d} {v.vehicles:4d} {bks} {' '.join(cells)}  {flags:>15} "
-              f"{os.getloadavg()[0]:.2f}", flush=True)
+        text = line(v, row)
+        print(text, flush=True)
+        add(gaps, text)
     summary(gaps)
+
+
+SOLVERS = ("ours", "pyvrp", "ortools")
+
+
+def line(v: Vrptw, row: dict[str, tuple[float, bool, float]]) -> str:
+    """One instance's printed row: distance and gap per solver (nan: none or infeasible), whether
+    each plan is feasible, the load average. `add` reads it back."""
+    cells = []
+    for k in SOLVERS:
+        dist, ok, _ = row.get(k, (math.nan, False, 0.0))
+        gap = 100.0 * (dist - v.bks) / v.bks if v.bks and ok else math.nan
+        cells.append(f"{dist:10.1f} {gap:7.2f}")
+    flags = "/".join("y" if row.get(k, (0, False))[1] else "n" for k in SOLVERS)
+    bks = f"{v.bks:10.1f}" if v.bks else f"{'-':>10}"
+    return (f"{v.name:>10} {len(v.xy) - 1:5d} {v.vehicles:4d} {bks} {' '.join(cells)}  {flags:>15} "
+            f"{os.getloadavg()[0]:.2f}")
+
+
+def add(gaps: dict[str, dict[str, list[float]]], text: str) -> None:
+    """The finite gaps of a row printed by `line` into gaps[group][solver] (other lines: nothing)."""
+    f = text.split()
+    if len(f) < 11 or text.startswith("#") or not f[1].isdigit():
+        return
+    for k, col in zip(SOLVERS, (5, 7, 9)):
+        if f[col] != "nan":
+            gaps.setdefault(group(f[0]), {}).setdefault(k, []).append(float(f[col]))
 
 
 def combine(paths: list[str]) -> dict[str, dict[str, list[float]]]:
     """The gaps of the instance rows printed by earlier runs (e.g. the parts of a --part run)."""
     gaps: dict[str, dict[str, list[float]]] = {}
     for path in paths:
-        for line in Path(path).read_text().splitlines():
-            f = line.split()
-            if len(f) < 11 or line.startswith("#") or not f[1].isdigit():
-                continue
-            for k, col in (("ours", 5), ("pyvrp", 7), ("ortools", 9)):
-                if f[col] != "nan":
-                    gaps.setdefault(group(f[0]), {}).setdefault(k, []).append(float(f[col]))
+        for text in Path(path).read_text().splitlines():
+            add(gaps, text)
     return gaps
 
 

@@ -55,3 +55,23 @@ def test_solomon_files_read_with_their_fleet_capacity_and_optimum():
     r101 = bench.read_solomon(bench.DATA / "solomon" / "R101.txt.gz")
     assert (r101.xy[0].tolist(), r101.due[0], r101.bks) == ([35.0, 35.0], 230.0, 1637.7)
     assert bench.scenario(r101).uav_types[0].endurance == 230.0
+
+
+def test_two_parts_share_the_instances_and_their_rows_combine_into_the_group_means(tmp_path):
+    bench = vrptw()
+    every = bench.files(None, None, "gh1000")
+    one, two = bench.share(every, "1/2"), bench.share(every, "2/2")
+    assert sorted(one + two) == sorted(every) and not set(one) & set(two)
+    assert [sum(bench.group(p.name.split(".")[0]) == g for p in one) for g in ("C1", "R1", "RC1")] == [5, 5, 5]
+    with pytest.raises(ValueError):
+        bench.share(every, "3/2")
+    v = bench.read_vrplib(bench.DATA / "gh1000" / "R1_10_1.vrp.gz")
+    rows = [bench.line(v, {"ours": (v.bks * 1.05, True, 60.0), "pyvrp": (v.bks * 1.03, True, 60.0),
+                           "ortools": (v.bks * 1.4, False, 60.0)}),
+            bench.line(v, {"ours": (v.bks * 1.01, True, 60.0)})]
+    (tmp_path / "a.txt").write_text("# header\n" + rows[0] + "\n")
+    (tmp_path / "b.txt").write_text(rows[1] + "\n")
+    gaps = bench.combine([str(tmp_path / "a.txt"), str(tmp_path / "b.txt")])
+    assert set(gaps) == {"R1"} and set(gaps["R1"]) == {"ours", "pyvrp"}      # an infeasible plan has no gap
+    assert gaps["R1"]["ours"] == pytest.approx([5.0, 1.0], abs=0.01)
+    assert gaps["R1"]["pyvrp"] == pytest.approx([3.0], abs=0.01)
