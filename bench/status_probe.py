@@ -1,8 +1,9 @@
 """Watch a live run's status from outside: the longest gap between two FleetStatus publications (the
 longest `swarm status` could wait for an answer) and any UAV reported lost, until the run ends.
 
-It joins the run's bus as `swarm status` does (through logs/.live.json, or --zenoh-connect) and
-every --every s also times one `swarm status --json` as a user would run it (process start included).
+It joins the run's bus as `swarm status` does (through the live-run file in the user's runtime
+directory, groundstation.liverun, or --zenoh-connect) and every --every s also times one `swarm status
+--json` as a user would run it (process start included).
 
 Usage: .venv/bin/python bench/status_probe.py [--zenoh-connect ENDPOINT --mission NAME] [--every 10]
 """
@@ -25,15 +26,19 @@ def main() -> None:
     ap.add_argument("--every", type=float, default=10.0, help="wall s between timed `swarm status` runs")
     ap.add_argument("--wait", type=float, default=600.0, help="wall s to wait for the run to start")
     a = ap.parse_args()
-    from groundstation.fleet.messages import FleetStatus, read_live, status_key
+    from groundstation import liverun
+    from groundstation.fleet.messages import FleetStatus, status_key
     from swarmlink.bus import Bus
     from swarmlink.bus.config import BusConfig
     end = time.monotonic() + a.wait
     live = None
-    while a.zenoh_connect is None and (live := read_live()) is None:
-        if time.monotonic() > end:
-            sys.exit("no live run")
-        time.sleep(0.5)
+    while a.zenoh_connect is None and live is None:
+        try:
+            live = liverun.find(a.mission)
+        except liverun.LiveRunError:
+            if time.monotonic() > end:
+                sys.exit("no live run")
+            time.sleep(0.5)
     endpoint = a.zenoh_connect or live["endpoint"]
     mission = a.mission or live["mission"]
     bus = Bus.open(BusConfig.client(endpoint), name="probe")

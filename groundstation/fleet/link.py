@@ -21,6 +21,7 @@ import selectors
 import time
 from typing import Callable
 
+from groundstation.fleet import streams
 from swarmlink.geo import geodetic_to_enu
 from swarmlink.mavlink.autopilots import MISSION, ArduCopter, Autopilot, for_heartbeat
 from swarmlink.mavlink.command_client import CommandClient
@@ -32,6 +33,9 @@ from swarmlink.mavlink.transport import Connection, TransportError
 GCS_SYSID, GCS_COMPID = 255, 190
 Vec3 = tuple[float, float, float]
 COMMAND_TIMEOUT = 0.5      # s before a command is re-sent (the floor: it follows the round trip)
+# datagrams one link reads per loop turn: a link whose telemetry comes faster than the loop parses it
+# must not keep the others, the protocol timers and the status waiting (the OS queue holds the rest)
+READ_PER_TURN = 32
 
 
 def open_connection(address: str, sysid: int, compid: int, signing_key: bytes | None = None) -> Connection:
@@ -84,6 +88,10 @@ class VehicleLink:
         # to a second for the vehicle's own 1 Hz one; a vehicle that does not support it sends
         # its next one as usual
         self._ask_heartbeat = request_heartbeat
+        # on an accelerated run, the streams at their real-time wall rate (groundstation.fleet.streams),
+        # asked once the vehicle is heard
+        self._ask_streams = streams.intervals(speed)
+        self.stream_ops: list = []
 
     # -- clocks ----------------------------------------------------------------------------------
     def sim_now(self) -> float | None:
@@ -129,6 +137,10 @@ class VehicleLink:
         if self._ask_heartbeat and not self.heard:
             self._ask_heartbeat = False         # sent by commands.poll below, after our heartbeat
             self.commands.send_long(M.MAV_CMD_REQUEST_MESSAGE, (M.MAVLINK_MSG_ID_HEARTBEAT,))
+        if self._ask_streams and self.heard:
+            self.stream_ops = [self.commands.send_long(M.MAV_CMD_SET_MESSAGE_INTERVAL, (mid, us))
+                               for mid, us in self._ask_streams.items()]
+            self._ask_streams = {}
         # commands share the link: they wait as long as the mission client's measured round trip says
         # (at 250 vehicles a stalled loop let all six 0.5 s tries of a MISSION_START expire unread)
         self.commands.timeout = max(COMMAND_TIMEOUT, self.mission.rto)
@@ -139,7 +151,7 @@ class VehicleLink:
 
     def receive(self) -> int:
         try:
-            msgs = self.conn.receive(0.0)
+            msgs = self.conn.receive(0.0, limit=READ_PER_TURN)
         except TransportError:
             return 0
         for msg in msgs:

@@ -48,20 +48,21 @@ class Connection:
         self.conn.mav.send(msg)
         self.sent += 1
 
-    def receive(self, wait: float = 0.0) -> list:
-        """Every message already buffered; if none, wait up to `wait` seconds for one datagram's worth."""
-        out = self._drain()
+    def receive(self, wait: float = 0.0, limit: int = 10000) -> list:
+        """Every message already buffered (at most `limit` reads); if none, wait up to `wait` seconds
+        for one datagram's worth."""
+        out = self._drain(limit)
         if not out and wait > 0:
             self.conn.select(wait)
-            out = self._drain()
+            out = self._drain(limit)
         return out
 
-    def _drain(self) -> list:
+    def _drain(self, limit: int) -> list:
         """Read what the OS has (mavutil's recv keeps udpin's reply-to bookkeeping) and parse it with the
         connection's pymavlink codec (which checks signatures when a key is set)."""
         out = []
         mav = self.conn.mav
-        for _ in range(10000):
+        for _ in range(limit):
             try:
                 data = self.conn.recv(4096)
             except OSError as e:
