@@ -26,7 +26,9 @@ from .core import Emulation
 from .net import Network
 
 log = logging.getLogger("emulator")
-MAX_BURST = 50            # ticks run back to back before the sockets are looked at again
+MAX_BURST = 50            # ticks run back to back before the sockets are looked at again ...
+BURST_WALL = 0.01         # ... or wall s of them: a slow or starved machine (each tick costs more) must not
+                          # keep a ground station's mission item waiting behind a catch-up of 50 ticks
 RESYNC_AFTER = 2.0        # wall s behind schedule after which the clock gives up catching up
 
 
@@ -206,12 +208,14 @@ class Emulator:
                 wall = self.wall()
                 emu.poll(wall)
                 if not lock:
-                    burst = 0
+                    burst, until = 0, wall + BURST_WALL
                     while burst < MAX_BURST and clock.wall_deadline(emu.t + emu.tick_s) <= wall:
                         emu.tick(wall)
                         self._flush()
                         burst += 1
-                    if burst == MAX_BURST and not math.isinf(getattr(clock, "speed", 1.0)):
+                        if self.wall() >= until:
+                            break
+                    if burst and not math.isinf(getattr(clock, "speed", 1.0)):
                         lag = wall - clock.wall_deadline(emu.t)
                         if lag > RESYNC_AFTER:
                             log.warning("emulator %.1f s behind real time: resyncing the clock", lag)
