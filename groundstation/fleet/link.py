@@ -62,6 +62,7 @@ class VehicleLink:
         self.heard_autopilot: int | None = None     # HEARTBEAT.autopilot
         self.target = (sysid, compid)
         self.conn = open_connection(address, GCS_SYSID, GCS_COMPID, signing_key)
+        self.conn.read_limit = READ_PER_TURN
         self.link = Link(GCS_SYSID, GCS_COMPID)
         self.mission = MissionClient(self.target, GCS_SYSID, GCS_COMPID, item_timeout=item_timeout, retries=retries)
         self.mission.int_items = True           # both families we fly have MISSION_INT: exact positions
@@ -151,7 +152,7 @@ class VehicleLink:
 
     def receive(self) -> int:
         try:
-            msgs = self.conn.receive(0.0, limit=READ_PER_TURN)
+            msgs = self.conn.receive(0.0)
         except TransportError:
             return 0
         for msg in msgs:

@@ -43,26 +43,26 @@ class Connection:
         self.bad_data = 0
         self.sent = 0
         self.received = 0
+        self.read_limit = 10000             # datagrams one receive() reads at most (the rest stays queued)
 
     def send(self, msg) -> None:
         self.conn.mav.send(msg)
         self.sent += 1
 
-    def receive(self, wait: float = 0.0, limit: int = 10000) -> list:
-        """Every message already buffered (at most `limit` reads); if none, wait up to `wait` seconds
-        for one datagram's worth."""
-        out = self._drain(limit)
+    def receive(self, wait: float = 0.0) -> list:
+        """Every message already buffered; if none, wait up to `wait` seconds for one datagram's worth."""
+        out = self._drain()
         if not out and wait > 0:
             self.conn.select(wait)
-            out = self._drain(limit)
+            out = self._drain()
         return out
 
-    def _drain(self, limit: int) -> list:
+    def _drain(self) -> list:
         """Read what the OS has (mavutil's recv keeps udpin's reply-to bookkeeping) and parse it with the
         connection's pymavlink codec (which checks signatures when a key is set)."""
         out = []
         mav = self.conn.mav
-        for _ in range(limit):
+        for _ in range(self.read_limit):
             try:
                 data = self.conn.recv(4096)
             except OSError as e:
