@@ -19,6 +19,8 @@ from typing import TYPE_CHECKING, Any
 from groundstation.fleet.errors import FleetError
 from groundstation.fleet.state import Phase, RunState
 from swarmlink.mavlink.autopilots import Command, Step, Wait
+from swarmlink.mavlink.command_client import TIMEOUT
+from swarmlink.mavlink.items import mavlink as M
 
 if TYPE_CHECKING:
     from groundstation.fleet.link import FleetIO, VehicleLink
@@ -28,6 +30,13 @@ if TYPE_CHECKING:
     from groundstation.scenario import Scenario
 
 CLIMB_RATE = 2.5           # m/s the time allowance of the climb assumes
+# commands sent again (as a new command) when all their re-sends went unanswered while the vehicle is
+# still heard: a mode change and arming are harmless to repeat (a repeated NAV_TAKEOFF is refused in
+# flight, so it is not); at x20 with 50 agents reading their missions at once, a link's answers came
+# 4 s late and a mission start gave up on live vehicles
+AGAIN = frozenset({M.MAV_CMD_DO_SET_MODE, M.MAV_CMD_COMPONENT_ARM_DISARM})
+AGAIN_ROUNDS = 3
+HEARD_WITHIN = 5.0         # wall s: a vehicle whose heartbeat came this recently is still heard
 
 
 def holds(link: VehicleLink, wait: Wait) -> bool:
@@ -41,6 +50,11 @@ def holds(link: VehicleLink, wait: Wait) -> bool:
     if wait.condition == "mode":
         return link.custom_mode == int(wait.value)
     raise ValueError(f"unknown wait condition {wait.condition!r}")
+
+
+def heard(link: VehicleLink) -> bool:
+    """Its heartbeat came within HEARD_WITHIN wall s."""
+    return link.last_hb_wall is not None and link.wall() - link.last_hb_wall < HEARD_WITHIN
 
 
 class Launch:
@@ -84,6 +98,8 @@ class Launch:
         """Run each vehicle's steps in order, all vehicles at once; raise if a command is refused."""
         queues = {u: list(steps) for u, steps in per_vehicle.items()}
         ops: dict[int, Any] = {}
+        sent: dict[int, Command] = {}
+        again = {u: 0 for u in per_vehicle}
         failed: list[str] = []
 
         def advance() -> bool:
@@ -91,14 +107,22 @@ class Launch:
                 link = self.vehicles[u].link
                 op = ops.get(u)
                 if op is not None and op.done:
-                    if not op.result.ok:
+                    if op.result.ok:
+                        ops.pop(u)
+                    elif op.result.status == TIMEOUT and sent[u].command in AGAIN and again[u] < AGAIN_ROUNDS \
+                            and heard(link):
+                        again[u] += 1
+                        ops.pop(u)
+                        q.insert(0, sent[u])          # the same step again, as a new command
+                    else:
                         failed.append(f"UAV {u} ({link.autopilot.name}): {op.result.message}")
                         q.clear()
-                    ops.pop(u)
+                        ops.pop(u)
                 while u not in ops and q:
                     step = q[0]
                     if isinstance(step, Command):
                         q.pop(0)
+                        sent[u] = step
                         ops[u] = link.commands.send_long(step.command, step.params)
                     elif holds(link, step):
                         q.pop(0)
