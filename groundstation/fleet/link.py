@@ -38,7 +38,7 @@ COMMAND_TIMEOUT = 0.5      # s before a command is re-sent (the floor: it follow
 READ_PER_TURN = 32
 # wall s one turn spends reading links: on a starved machine (each message costs more) the links still
 # ready then wait for the next turn, where they are read first, and the status and timers go on
-TURN_BUDGET = 0.05
+TURN_BUDGET = 0.2
 
 
 def open_connection(address: str, sysid: int, compid: int, signing_key: bytes | None = None) -> Connection:
