@@ -36,9 +36,6 @@ COMMAND_TIMEOUT = 0.5      # s before a command is re-sent (the floor: it follow
 # datagrams one link reads per loop turn: a link whose telemetry comes faster than the loop parses it
 # must not keep the others, the protocol timers and the status waiting (the OS queue holds the rest)
 READ_PER_TURN = 32
-# wall s one turn spends reading links: on a starved machine (each message costs more) the links still
-# ready then wait for the next turn, where they are read first, and the status and timers go on
-TURN_BUDGET = 0.2
 
 
 def open_connection(address: str, sysid: int, compid: int, signing_key: bytes | None = None) -> Connection:
@@ -225,7 +222,6 @@ class FleetIO:
             self.close()
             raise
         self._last_poll = 0.0
-        self.behind: set[int] = set()            # links left unread by the last turn (its budget ran out)
         # protocol timers (0.25 s item, 0.5 s command timeouts) need no finer polling than this
         self.poll_period = 0.005 if len(self.links) <= 20 else 0.02
 
@@ -240,18 +236,10 @@ class FleetIO:
 
     def step(self, timeout: float = 0.01) -> None:
         """What arrived first, then the timers: a loop that ran late must not re-send what an answer
-        already waiting in a socket has made unnecessary. Reading stops after TURN_BUDGET; the links
-        left unread go first next turn (the selector reports them ready again)."""
-        ready = [key.data for key, _ in self.sel.select(timeout)]
-        if self.behind:
-            ready.sort(key=lambda vl: vl.sysid not in self.behind)     # stable: the rest keep their order
-        self.behind = set()
-        end = self.wall() + TURN_BUDGET
-        for k, vl in enumerate(ready):
-            vl.receive()
-            if k + 1 < len(ready) and self.wall() >= end:
-                self.behind = {v.sysid for v in ready[k + 1:]}
-                break
+        already waiting in a socket has made unnecessary. Every ready link is read each turn (its
+        share bounded by READ_PER_TURN): the lost-link watch counts a turn as served time for all."""
+        for key, _ in self.sel.select(timeout):
+            key.data.receive()
         now = self.wall()
         if now - self._last_poll >= self.poll_period:
             self._last_poll = now

@@ -8,7 +8,7 @@ import time
 
 from emulator import Emulator, EmulatorConfig, LockstepClock, grid
 from emulator.telemetry import K
-from groundstation.fleet.link import READ_PER_TURN, TURN_BUDGET, FleetIO
+from groundstation.fleet.link import READ_PER_TURN, FleetIO
 from groundstation.fleet.streams import MAX_INTERVAL, NEED, intervals
 from swarmlink.mavlink.items import mavlink as M
 
@@ -86,41 +86,3 @@ def test_a_flooded_link_reads_a_bounded_share_per_turn_and_the_rest_on_later_tur
         flood.close()
         quiet.close()
 
-
-class Ticking:
-    """A wall clock that moves `step` s on every reading (each link read is slow: a starved machine)."""
-
-    def __init__(self, step: float):
-        self.t, self.step = 1000.0, step
-
-    def __call__(self) -> float:
-        self.t += self.step
-        return self.t
-
-
-def test_a_turn_stops_reading_after_its_budget_and_the_links_left_go_first_next_turn():
-    socks = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(4)]
-    for s in socks:
-        s.bind(("127.0.0.1", 0))
-    wall = Ticking(TURN_BUDGET / 2.5)
-    io = FleetIO({k + 1: f"udpout:127.0.0.1:{s.getsockname()[1]}" for k, s in enumerate(socks)}, ORIGIN, wall=wall)
-    try:
-        hb = M.MAVLink_heartbeat_message(M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_ARDUPILOTMEGA, 0, 3, 0, 3)
-        for k, s in enumerate(socks):
-            s.sendto(hb.pack(M.MAVLink(None, srcSystem=k + 1, srcComponent=1)), io[k + 1].conn.conn.port.getsockname())
-        end = time.monotonic() + 10.0             # safety net only: loopback delivery is immediate
-        while sum(1 for s in io.sel.select(0.01)) < 4 and time.monotonic() < end:
-            pass
-        io.step(0.0)
-        first = {u for u in io.links if io[u].heard}
-        assert 1 <= len(first) < 4 and io.behind == set(io.links) - first     # the budget ran out
-        io.step(0.0)
-        second = {u for u in io.links if io[u].heard} - first
-        assert second == set(io.links) - first                               # the ones left went first
-        while not all(vl.heard for vl in io) and time.monotonic() < end:
-            io.step(0.0)
-        assert all(vl.heard for vl in io)
-    finally:
-        io.close()
-        for s in socks:
-            s.close()
