@@ -43,6 +43,7 @@ class Connection:
         self.bad_data = 0
         self.sent = 0
         self.received = 0
+        self.read_limit = 10000             # datagrams one receive() reads at most (the rest stays queued)
 
     def send(self, msg) -> None:
         self.conn.mav.send(msg)
@@ -61,7 +62,7 @@ class Connection:
         connection's pymavlink codec (which checks signatures when a key is set)."""
         out = []
         mav = self.conn.mav
-        for _ in range(10000):
+        for _ in range(self.read_limit):
             try:
                 data = self.conn.recv(4096)
             except OSError as e:
