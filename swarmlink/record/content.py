@@ -102,6 +102,9 @@ class Content:
         out.add(cid, self._raw(raw), t, pt)
         if h is None:
             return
+        gpi = h.msgid == GLOBAL_POSITION_INT
+        if not (self._decode or (self._locations and (gpi or h.msgid == SYS_STATUS))):
+            return                                  # the raw frame is all: no duplicate check to pay for
         rx = direction == "rx"
         if rx:
             if link not in self._link_uav and h.sysid != 255:
@@ -113,9 +116,6 @@ class Content:
             if prev is not None and prev[0] != link and prev[1] == raw:
                 return                              # the same frame, carried by a second link
             seen[h.seq] = (link, raw)
-        gpi = h.msgid == GLOBAL_POSITION_INT
-        if not (self._decode or (self._locations and (gpi or h.msgid == SYS_STATUS))):
-            return
         if msg is None:
             msg = self._decoder.decode(raw)
             if msg is None:
