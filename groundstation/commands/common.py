@@ -179,10 +179,16 @@ def add_foxglove(p: argparse.ArgumentParser, what: str) -> None:
                    help="with --foxglove: address to listen on (default 127.0.0.1, loopback only)")
     p.add_argument("--foxglove-port", type=int, default=8765, metavar="PORT",
                    help="with --foxglove: port to listen on (default 8765, Foxglove's; 0 = any free port)")
+    p.add_argument("--foxglove-traffic", type=float, default=1.0, metavar="HZ",
+                   help="with --foxglove: at most HZ messages a second on each traffic channel (raw and decoded "
+                        "MAVLink, bus samples) to viewers; 0 = every one (default 1; the recording keeps all)")
 
 
 def check_foxglove(args: argparse.Namespace) -> None:
     if not 0 <= args.foxglove_port <= 65535:
         raise CliError(f"--foxglove-port must be 0..65535, got {args.foxglove_port}", BAD_INPUT)
-    if not args.foxglove and (args.foxglove_host != "127.0.0.1" or args.foxglove_port != 8765):
-        raise CliError("--foxglove-host/--foxglove-port need --foxglove", BAD_INPUT)
+    if not args.foxglove_traffic >= 0:
+        raise CliError(f"--foxglove-traffic must be >= 0 (0 = every message), got {args.foxglove_traffic}", BAD_INPUT)
+    if not args.foxglove and (args.foxglove_host != "127.0.0.1" or args.foxglove_port != 8765
+                              or args.foxglove_traffic != 1.0):
+        raise CliError("--foxglove-host/--foxglove-port/--foxglove-traffic need --foxglove", BAD_INPUT)

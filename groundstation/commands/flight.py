@@ -88,7 +88,8 @@ def run_options(args: argparse.Namespace):
     if hasattr(args, "foxglove"):                  # `swarm run` has the live view's flags
         from groundstation.commands.common import check_foxglove
         check_foxglove(args)
-    fox = {k: getattr(args, k) for k in ("foxglove", "foxglove_host", "foxglove_port") if hasattr(args, k)}
+    fox = {k: getattr(args, k) for k in ("foxglove", "foxglove_host", "foxglove_port", "foxglove_traffic")
+           if hasattr(args, k)}
     return RunOptions(**fox, speed=args.speed, collab=not args.no_collab, record=args.record, seed=args.seed,
                       connect=connect, zenoh_connect=args.zenoh_connect, zenoh_listen=args.zenoh_listen,
                       zenoh_secure=args.zenoh_secure, horizon=args.horizon, signing_key=signing_key(args),

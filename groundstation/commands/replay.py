@@ -96,10 +96,10 @@ def run(args: argparse.Namespace) -> int:
 def _serve_foxglove(args: argparse.Namespace, say) -> int:
     """Serve the recording until it has played out (Ctrl-C stops it); returns the messages served."""
     from groundstation.replay import serve_foxglove
-    from swarmlink.record.live import LiveServer
+    from swarmlink.record.live import Limits, LiveServer
 
     try:
-        live = LiveServer(args.foxglove_host, args.foxglove_port)
+        live = LiveServer(args.foxglove_host, args.foxglove_port, limits=Limits(traffic_hz=args.foxglove_traffic))
     except Exception as e:                  # the SDK's error for a taken port or a bad host
         raise CliError(f"cannot serve Foxglove on {args.foxglove_host}:{args.foxglove_port}: {e}", FAILED) from None
 

@@ -58,6 +58,7 @@ class RunOptions:
     foxglove: bool = False                  # serve the recording's channels live to Foxglove (WebSocket)
     foxglove_host: str = "127.0.0.1"        # loopback unless asked, like the bus
     foxglove_port: int = 8765               # Foxglove's default; 0 = any free port
+    foxglove_traffic: float = 1.0           # Hz per traffic channel to viewers (0 = all; swarmlink.record.live)
     # real vehicles and the bus
     connect: dict[int, str] | None = None   # {sysid: MAVLink address}: fly these instead of the emulator
     connect_timeout: float = 15.0           # wall s to hear every vehicle

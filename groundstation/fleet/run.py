@@ -97,16 +97,16 @@ def fly(scenario: Scenario, options: RunOptions = RunOptions(), *,
             rec.close()
         if viewer is not None:              # after the recorder: the last records reach the viewer too
             viewer.close()
-            if viewer.dropped:
-                log.info("Foxglove live view: %d messages dropped (the viewer was behind)", viewer.dropped)
+            log.info("Foxglove live view: %d messages sent, %d held back by the limits, %d dropped (the pump "
+                     "was behind)", viewer.sent, viewer.limited, viewer.dropped)
 
 
 def _foxglove(o: RunOptions):
     """The live Foxglove server, to be the recorder's sink (a slow viewer never slows the run: its
     messages are dropped and counted, swarmlink.record.live)."""
-    from swarmlink.record.live import LiveServer
+    from swarmlink.record.live import Limits, LiveServer
     try:
-        return LiveServer(o.foxglove_host, o.foxglove_port)
+        return LiveServer(o.foxglove_host, o.foxglove_port, limits=Limits(traffic_hz=o.foxglove_traffic))
     except Exception as e:                  # the SDK's error for a taken port or a bad host
         raise FleetError(f"cannot serve Foxglove on {o.foxglove_host}:{o.foxglove_port}: {e}") from None
 

@@ -14,6 +14,16 @@ client that reads too slowly loses its own oldest messages (its per-client buffe
 `client_backlog` messages, the SDK's rule) without slowing anyone else.
 Messages go out with their recorded log_time (the wall clock).
 
+What a viewer is sent (`Limits`, in log time, per channel): the view itself whole - the plan, the log
+and the events every time, each UAV's location, telemetry and 3D vehicle at most `view_hz` a second
+(a map redrawn faster than that shows nothing more) - and the traffic behind it (raw and decoded
+MAVLink, bus samples: most of the records, ~20 a second per vehicle) sampled at most `traffic_hz` a
+second per channel. Why: at 250 vehicles the whole traffic is ~30 000 messages a second, which costs
+the ground station the pump's time and, on the same machine, the viewer's; a person reads none of it
+at that rate, and the file keeps every record. Limits(0, 0) sends everything. What the limits hold
+back is counted (`limited`), apart from what a slow pump drops (`dropped`). Only channels someone is
+subscribed to are queued at all (the SDK would drop the rest after the queue and the pump).
+
 Latched: the plan picture (/plan/geojson, /plan/scene) is only sent when it changes, so a viewer
 that subscribes later would see no plan until the next re-plan; its latest message is sent again
 whenever someone subscribes to it (the SDK cannot address one client: the others get a copy of a
@@ -22,6 +32,7 @@ picture they already have, which redraws the same).
 from __future__ import annotations
 
 import collections
+import dataclasses
 import logging
 import threading
 from typing import Any
@@ -31,6 +42,33 @@ log = logging.getLogger("swarmlink.record.live")
 DEFAULT_HOST, DEFAULT_PORT = "127.0.0.1", 8765
 LATCHED = ("/plan/geojson", "/plan/scene")
 PUMP_PERIOD = 0.02      # s between the pump's batches: waking it per message cost a thread switch each
+WHOLE, VIEW, TRAFFIC = 0, 1, 2
+_VIEW_TAILS = ("/location", "/telemetry", "/scene")
+
+
+@dataclasses.dataclass(frozen=True)
+class Limits:
+    """Messages per second of log time per channel sent to viewers (0 = all): each UAV's view channels
+    (location, telemetry, 3D vehicle), and the traffic channels (raw and decoded MAVLink, bus samples)."""
+    view_hz: float = 10.0
+    traffic_hz: float = 1.0
+
+    @staticmethod
+    def kind(topic: str) -> int:
+        """WHOLE (plan, log, events), VIEW (/uav/<id>/location|telemetry|scene) or TRAFFIC (the rest)."""
+        if topic in LATCHED or topic == "/log" or topic.startswith("/events/"):
+            return WHOLE
+        if topic.startswith("/uav/") and topic.endswith(_VIEW_TAILS) and topic.count("/") == 3:
+            return VIEW
+        return TRAFFIC
+
+    def interval_ns(self, topic: str) -> int:
+        """The least log time between two messages of `topic` a viewer is sent (0: every one)."""
+        hz = (0.0, self.view_hz, self.traffic_hz)[self.kind(topic)]
+        return int(1e9 / hz) if hz > 0 else 0
+
+
+EVERYTHING = Limits(0.0, 0.0)
 
 
 class _Listener:
@@ -40,10 +78,10 @@ class _Listener:
         self._live = live
 
     def on_subscribe(self, client: Any, channel: Any) -> None:
-        self._live.subscribed(channel.topic, +1)
+        self._live.subscribed(channel.topic, +1, channel.id)
 
     def on_unsubscribe(self, client: Any, channel: Any) -> None:
-        self._live.subscribed(channel.topic, -1)
+        self._live.subscribed(channel.topic, -1, channel.id)
 
     def on_client_advertise(self, client: Any, channel: Any) -> None:
         return None
@@ -57,7 +95,7 @@ class _Listener:
 
 class LiveServer:
     def __init__(self, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT, *, name: str = "swarm-bridge",
-                 backlog: int = 20_000, client_backlog: int = 4096, pump: bool = True):
+                 backlog: int = 20_000, client_backlog: int = 4096, pump: bool = True, limits: Limits = Limits()):
         import foxglove
 
         self._fg = foxglove
@@ -71,7 +109,15 @@ class LiveServer:
         self._pending = 0                    # messages in the queue (announcements not counted)
         self._cv = threading.Condition()
         self._closed = False
+        self.limits = limits
         self.dropped = 0                     # messages refused because the pump was behind
+        self.limited = 0                     # messages held back by the limits (the file has them)
+        self._interval: dict[int, int] = {}  # channel id -> least log time between two sent (writer thread)
+        self._next: dict[int, int] = {}      # channel id -> log time from which the next may go (writer thread)
+        self._sdk_cid: dict[int, int] = {}   # the SDK's channel id -> ours
+        self._topic_cid: dict[str, int] = {}  # topic -> our channel id (the latest of that topic)
+        self._subs: dict[int, int] = {}      # our channel id -> open subscriptions
+        self._wanted: frozenset[int] = frozenset()   # channels someone is subscribed to (swapped whole)
         self.sent = 0                        # messages handed to the SDK
         self.subscriptions = 0               # (client, channel) subscriptions open now
         self._latched: dict[str, int] = {}   # topic -> channel id, for LATCHED topics
@@ -99,7 +145,11 @@ class LiveServer:
     # -- the recorder's sink protocol (swarmlink.record.output) ----------------------------------
     def channel(self, cid: int, topic: str, encoding: str, schema: tuple[str, str, bytes] | None,
                 metadata: dict[str, str]) -> None:
+        iv = self.limits.interval_ns(topic)
+        if iv:
+            self._interval[cid] = iv
         with self._cv:
+            self._topic_cid[topic] = cid
             if topic in LATCHED:
                 self._latched[topic] = cid
                 self._latched_ids.add(cid)
@@ -107,22 +157,39 @@ class LiveServer:
             self._cv.notify()
 
     def message(self, cid: int, data: bytes, log_time: int, publish_time: int) -> None:
-        with self._cv:
-            if cid in self._latched_ids:
+        if cid in self._latched_ids:
+            with self._cv:
                 self._latest[cid] = (data, log_time)
+        if cid not in self._wanted:
+            return                          # nobody watches it: not even queued
+        iv = self._interval.get(cid)
+        if iv is not None:
+            if log_time < self._next.get(cid, 0):
+                self.limited += 1
+                return
+            self._next[cid] = log_time + iv
+        with self._cv:
             if self._pending >= self._backlog or self._closed:
                 self.dropped += 1
                 return
             self._pending += 1
             self._q.append((1, cid, data, log_time))      # no notify: the pump takes batches (PUMP_PERIOD)
 
-    def subscribed(self, topic: str, change: int) -> None:
-        """A viewer (un)subscribed to `topic`: counted; a latched topic's latest message goes out again."""
+    def subscribed(self, topic: str, change: int, sdk_id: int | None = None) -> None:
+        """A viewer (un)subscribed to `topic` (the SDK's channel `sdk_id`): counted; a latched topic's
+        latest message goes out again."""
         with self._cv:
             self.subscriptions = max(0, self.subscriptions + change)
-            cid = self._latched.get(topic)
-            if change > 0 and cid is not None and cid in self._latest and not self._closed:
-                self._q.append((1, cid, *self._latest[cid]))
+            cid = self._sdk_cid.get(sdk_id) if sdk_id is not None else None
+            if cid is None:                 # not one of ours by id (or no id given): by topic
+                cid = self._topic_cid.get(topic)
+            if cid is not None:
+                n = self._subs[cid] = max(0, self._subs.get(cid, 0) + change)
+                if (n > 0) != (cid in self._wanted):
+                    self._wanted = self._wanted | {cid} if n > 0 else self._wanted - {cid}
+            lid = self._latched.get(topic)
+            if change > 0 and lid is not None and lid in self._latest and not self._closed:
+                self._q.append((1, lid, *self._latest[lid]))
                 self._cv.notify()
         if change > 0:
             self._viewer.set()
@@ -161,8 +228,10 @@ class LiveServer:
                    metadata: dict[str, str]) -> None:
         fg = self._fg
         s = fg.Schema(name=schema[0], encoding=schema[1], data=schema[2]) if schema is not None else None
-        self._channels[cid] = fg.Channel(topic, schema=s, message_encoding=encoding, context=self._ctx,
-                                         metadata=dict(metadata))
+        ch = fg.Channel(topic, schema=s, message_encoding=encoding, context=self._ctx, metadata=dict(metadata))
+        with self._cv:
+            self._channels[cid] = ch
+            self._sdk_cid[ch.id()] = cid
 
     def close(self) -> None:
         """Send what is queued, then stop the server. Idempotent."""

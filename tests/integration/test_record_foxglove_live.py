@@ -8,7 +8,7 @@ import pytest
 from foxglove_viewer import Viewer
 from record_synth import T0_NS, SynthSpec, synth_run
 from swarmlink.record.frames import mavlink
-from swarmlink.record.live import LiveServer
+from swarmlink.record.live import EVERYTHING, Limits, LiveServer
 from swarmlink.record.recorder import Recorder
 
 
@@ -19,7 +19,7 @@ def position_frames(uav, n, start=0):
 
 
 def test_a_viewer_sees_the_channels_and_the_vehicles_move():
-    live = LiveServer(port=0)
+    live = LiveServer(port=0, limits=EVERYTHING)          # positions 5 ms apart: all of them
     rec = Recorder(None)
     rec.add_sink(live)
     v = Viewer(live.url)
@@ -65,7 +65,7 @@ def test_a_viewer_sees_the_channels_and_the_vehicles_move():
 
 
 def test_a_stalled_viewer_slows_nobody_and_drops_are_counted():
-    live = LiveServer(port=0, client_backlog=64)
+    live = LiveServer(port=0, client_backlog=64, limits=EVERYTHING)
     rec = Recorder(None)
     rec.add_sink(live)
     stalled = Viewer(live.url)                          # subscribes, then never reads again
@@ -100,9 +100,10 @@ def test_a_stalled_viewer_slows_nobody_and_drops_are_counted():
 
 
 def test_messages_the_pump_cannot_take_are_dropped_and_counted():
-    live = LiveServer(port=0, backlog=100, pump=False)           # the pump held: nothing leaves the queue
+    live = LiveServer(port=0, backlog=100, pump=False, limits=EVERYTHING)   # the pump held: nothing leaves
     try:
         live.channel(1, "/x", "json", None, {})
+        live.subscribed("/x", +1)                                 # as a viewer's subscription does
         for k in range(250):
             live.message(1, b"{}", k, k)
         assert live.dropped == 150 and live.sent == 0
@@ -183,3 +184,70 @@ def test_a_viewer_that_subscribes_late_gets_the_plan_drawn_before():
         v.close()
         rec.close()
         live.close()
+
+
+def test_limits_sort_channels_into_whole_view_and_traffic():
+    from swarmlink.record.live import TRAFFIC, VIEW, WHOLE
+    kinds = {t: Limits.kind(t) for t in ["/plan/geojson", "/plan/scene", "/log", "/events/target_done",
+                                          "/uav/3/location", "/uav/3/telemetry", "/uav/3/scene",
+                                          "/mavlink/uav3/rx", "/uav/3/mavlink/GLOBAL_POSITION_INT",
+                                          "/uav/3/mavlink_tx/HEARTBEAT", "swarm/m/uav/3/state"]}
+    assert [t for t, k in kinds.items() if k == WHOLE] == ["/plan/geojson", "/plan/scene", "/log",
+                                                           "/events/target_done"]
+    assert [t for t, k in kinds.items() if k == VIEW] == ["/uav/3/location", "/uav/3/telemetry", "/uav/3/scene"]
+    assert all(kinds[t] == TRAFFIC for t in ["/mavlink/uav3/rx", "/uav/3/mavlink/GLOBAL_POSITION_INT",
+                                             "/uav/3/mavlink_tx/HEARTBEAT", "swarm/m/uav/3/state"])
+    lim = Limits(view_hz=10, traffic_hz=2)
+    assert (lim.interval_ns("/log"), lim.interval_ns("/uav/1/location"), lim.interval_ns("/mavlink/uav1/rx")) == \
+        (0, 100_000_000, 500_000_000)
+    assert EVERYTHING.interval_ns("/mavlink/uav1/rx") == 0
+
+
+def test_only_subscribed_channels_are_queued_and_the_limits_count_what_they_hold_back():
+    live = LiveServer(port=0, pump=False, limits=Limits(view_hz=10, traffic_hz=1))
+    try:
+        for cid, topic in enumerate(["/mavlink/uav1/rx", "/uav/1/location", "/log", "/mavlink/uav2/rx"], 1):
+            live.channel(cid, topic, "json", None, {})
+        for topic in ("/mavlink/uav1/rx", "/uav/1/location", "/log"):
+            live.subscribed(topic, +1)
+        for k in range(300):                   # 3 s of log time, a message of each every 10 ms
+            for cid in (1, 2, 3, 4):
+                live.message(cid, b"{}", T0_NS + k * 10_000_000, 0)
+        # raw frames 1 a second: 3; locations 10 a second: 30; the log whole: 300; uav2 unwatched: none
+        assert live.limited == (300 - 3) + (300 - 30) and live.dropped == 0
+        live.start()
+        deadline = time.monotonic() + 10
+        while live.sent < 333 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert live.sent == 333
+    finally:
+        live.close()
+
+
+def test_a_viewer_gets_the_traffic_sampled_and_the_view_whole_while_the_file_keeps_all():
+    live = LiveServer(port=0)                  # the default limits, as `swarm run --foxglove` has them
+    rec = Recorder(None)
+    rec.add_sink(live)
+    v = Viewer(live.url)
+    try:
+        frames = position_frames(1, 61)
+        rec.mavlink("uav1", "rx", frames[0], time_ns=T0_NS)
+        v.pump(lambda got: v.topic("/mavlink/uav1/rx") and v.topic("/uav/1/location"))
+        v.subscribe("/mavlink/uav1/rx", "/uav/1/location", "/uav/1/mavlink/GLOBAL_POSITION_INT")
+        assert live.wait_for_viewer(10)
+        deadline = time.monotonic() + 10
+        while live.subscriptions < 3 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        for k, f in enumerate(frames[1:], 1):          # 12 s of log time, a position every 200 ms
+            rec.mavlink("uav1", "rx", f, time_ns=T0_NS + 10**9 + k * 200_000_000)
+        got = v.pump(lambda got: sum(c["topic"] == "/uav/1/location" for c, _, _ in got) >= 60)
+        n = rec.close()
+    finally:
+        v.close()
+        live.close()
+    by = {}
+    for c, _, _ in got:
+        by[c["topic"]] = by.get(c["topic"], 0) + 1
+    assert by["/uav/1/location"] == 60                  # 5 a second: under view_hz, every one
+    assert by["/mavlink/uav1/rx"] == by["/uav/1/mavlink/GLOBAL_POSITION_INT"] == 12    # 1 a second
+    assert n == 3 * 61 + 13 and live.limited == 2 * (60 - 12)   # the file: all of them (+ telemetry 1/s)

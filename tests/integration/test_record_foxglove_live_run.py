@@ -177,6 +177,7 @@ def test_a_recording_is_served_like_a_live_run(live_run, tmp_path):
     (["run", "SCENARIO", "--foxglove", "--foxglove-port", "70000"], "--foxglove-port must be 0..65535"),
     (["run", "SCENARIO", "--foxglove-host", "0.0.0.0"], "need --foxglove"),
     (["replay", "FILE", "--foxglove-port", "9000"], "need --foxglove"),
+    (["run", "SCENARIO", "--foxglove", "--foxglove-traffic", "-1"], "--foxglove-traffic must be >= 0"),
 ])
 def test_bad_foxglove_flags_are_refused(tmp_path, argv, says):
     sc = tmp_path / "s.toml"
