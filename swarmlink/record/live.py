@@ -117,7 +117,8 @@ class LiveServer:
         self._sdk_cid: dict[int, int] = {}   # the SDK's channel id -> ours
         self._topic_cid: dict[str, int] = {}  # topic -> our channel id (the latest of that topic)
         self._subs: dict[int, int] = {}      # our channel id -> open subscriptions
-        self._wanted: frozenset[int] = frozenset()   # channels someone is subscribed to (swapped whole)
+        self._wanted: set[int] = set()       # channels someone is subscribed to: changed under the lock, read
+        #                                      without it (one membership test, atomic in CPython)
         self.sent = 0                        # messages handed to the SDK
         self.subscriptions = 0               # (client, channel) subscriptions open now
         self._latched: dict[str, int] = {}   # topic -> channel id, for LATCHED topics
@@ -185,8 +186,10 @@ class LiveServer:
                 cid = self._topic_cid.get(topic)
             if cid is not None:
                 n = self._subs[cid] = max(0, self._subs.get(cid, 0) + change)
-                if (n > 0) != (cid in self._wanted):
-                    self._wanted = self._wanted | {cid} if n > 0 else self._wanted - {cid}
+                if n > 0:
+                    self._wanted.add(cid)
+                else:
+                    self._wanted.discard(cid)
             lid = self._latched.get(topic)
             if change > 0 and lid is not None and lid in self._latest and not self._closed:
                 self._q.append((1, lid, *self._latest[lid]))
