@@ -125,11 +125,17 @@ def startup(n: int, agents: bool, emulator: str = "auto", agent_mode: str = "aut
                 marks["cpu"] = (cpu() - marks["cpu"]) / max(now - marks["flight"], 1e-9)
                 f.stop_requested = True
         marks["last"] = now
-    with tempfile.TemporaryDirectory() as d:
-        fly(s, RunOptions(speed=1.0, record=os.path.join(d, "b.mcap"), live_file=False, plan_iterations=2000,
-                          agents=agents, emulator=emulator, agent_mode=agent_mode, foxglove=viewer,
-                          foxglove_port=port),
-            info=info, on_fleet=on_fleet, on_status=on_status)
+    try:
+        with tempfile.TemporaryDirectory() as d:
+            fly(s, RunOptions(speed=1.0, record=os.path.join(d, "b.mcap"), live_file=False, plan_iterations=2000,
+                              agents=agents, emulator=emulator, agent_mode=agent_mode, foxglove=viewer,
+                              foxglove_port=port),
+                info=info, on_fleet=on_fleet, on_status=on_status)
+    except BaseException:
+        if view is not None:                # the run did not start: its viewer goes with it
+            view.kill()
+            view.wait()
+        raise
     f = info.fleet
     base = marks["fleet"]
     row = {"vehicles": n, "ready": base}
@@ -186,7 +192,11 @@ def main() -> None:
           + (f"{'viewer msgs':>13}" if a.viewer else ""))
     for n in [int(x) for x in a.sizes.split(",") if x]:
         for viewer in ((False, True) if a.viewer else (False,)):
-            r = startup(n, not a.no_agents, a.emulator, a.agent_mode, a.fly, viewer)
+            try:
+                r = startup(n, not a.no_agents, a.emulator, a.agent_mode, a.fly, viewer)
+            except Exception as e:          # a run that did not start (e.g. a timed-out phase under load)
+                print(f"{n:>8} {'yes' if viewer else 'no':>7} failed: {e}", flush=True)
+                continue
             print(f"{n:>8} {'yes' if viewer else 'no':>7} " + " ".join(f"{r.get(c, float('nan')):>17.2f}" for c in cols)
                   + "".join(f"{r[c]:>14.1f}" if c != "cpu_share" else f"{100 * r[c]:>13.0f}%" for c in extra)
                   + (f"{r.get('viewer_messages', 0):>13}" if viewer else (" " * 13 if a.viewer else "")),

@@ -135,11 +135,11 @@ def test_a_stalled_viewer_slows_nobody_and_what_it_missed_is_measured(live_run):
     for c, t, _ in r["late"]:
         keen_last[c["topic"]] = max(t, keen_last.get(c["topic"], 0))
     assert all(keen_last.get(t, 0) >= sorted(fix_times[t])[-20] for t in LOCATIONS), keen_last
-    # the stalled one got a part only: the rest was dropped for it (counted here, per channel)
+    # the stalled one got a part only: the rest was held back or dropped for it (counted here)
     recorded = sum(n for t, n in rec_counts.items() if t in r["stalled_topics"])
     received = len(r["stalled"])
     print(f"\nstalled viewer: {received} of {recorded} messages on its {len(r['stalled_topics'])} channels "
-          f"received, {recorded - received} dropped for it")
+          f"received, {recorded - received} not (held back by the live limits or dropped for it)")
     assert received < recorded
 
 
