@@ -17,12 +17,13 @@ Messages go out with their recorded log_time (the wall clock).
 What a viewer is sent (`Limits`, in log time, per channel): the view itself whole - the plan, the log
 and the events every time, each UAV's location, telemetry and 3D vehicle at most `view_hz` a second
 (a map redrawn faster than that shows nothing more) - and the traffic behind it (raw and decoded
-MAVLink, bus samples: most of the records, ~20 a second per vehicle) sampled at most `traffic_hz` a
-second per channel. Why: at 250 vehicles the whole traffic is ~30 000 messages a second, which costs
-the ground station the pump's time and, on the same machine, the viewer's; a person reads none of it
-at that rate, and the file keeps every record. Limits(0, 0) sends everything. What the limits hold
-back is counted (`limited`), apart from what a slow pump drops (`dropped`). Only channels someone is
-subscribed to are queued at all (the SDK would drop the rest after the queue and the pump).
+MAVLink, bus samples: most of the records) sampled at most `traffic_hz` a second per channel. Why:
+at 250 vehicles a viewer subscribed to everything was sent 2.1 million messages in a run of about a
+minute, which cost the ground station the pump's time and, on the same machine, the viewer's; a
+person reads none of it at that rate, and the file keeps every record. Limits(0, 0) sends
+everything. What the limits hold back is counted (`limited`), apart from what a slow pump drops
+(`dropped`). Only channels someone is subscribed to are queued at all (the SDK would drop the rest
+after the queue and the pump).
 
 Latched: the plan picture (/plan/geojson, /plan/scene) is only sent when it changes, so a viewer
 that subscribes later would see no plan until the next re-plan; its latest message is sent again
