@@ -138,11 +138,11 @@ def test_a_stalled_viewer_slows_nobody_and_what_it_missed_is_measured(live_run):
     for c, t, _ in r["late"]:
         keen_last[c["topic"]] = max(t, keen_last.get(c["topic"], 0))
     assert all(keen_last.get(t, 0) >= sorted(fix_times[t])[-20] for t in LOCATIONS), keen_last
-    # the stalled one got a part only: the rest was dropped for it (counted here, per channel)
+    # the stalled one got a part only: the rest was held back or dropped for it (counted here)
     recorded = sum(n for t, n in rec_counts.items() if t in r["stalled_topics"])
     received = len(r["stalled"])
     print(f"\nstalled viewer: {received} of {recorded} messages on its {len(r['stalled_topics'])} channels "
-          f"received, {recorded - received} dropped for it")
+          f"received, {recorded - received} not (held back by the live limits or dropped for it)")
     assert received < recorded
 
 
@@ -180,6 +180,7 @@ def test_a_recording_is_served_like_a_live_run(live_run, tmp_path):
     (["run", "SCENARIO", "--foxglove", "--foxglove-port", "70000"], "--foxglove-port must be 0..65535"),
     (["run", "SCENARIO", "--foxglove-host", "0.0.0.0"], "need --foxglove"),
     (["replay", "FILE", "--foxglove-port", "9000"], "need --foxglove"),
+    (["run", "SCENARIO", "--foxglove", "--foxglove-traffic", "-1"], "--foxglove-traffic must be >= 0"),
 ])
 def test_bad_foxglove_flags_are_refused(tmp_path, argv, says):
     sc = tmp_path / "s.toml"
