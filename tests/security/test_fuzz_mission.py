@@ -1,11 +1,16 @@
 """Hostile mission uploads into the emulated vehicle (sans-IO, over the wire through pymavlink): an absurd
-MISSION_COUNT gets NO_SPACE, a NaN or out-of-range coordinate INVALID_PARAMx, an unsupported frame
-UNSUPPORTED_FRAME - at whatever item it comes - and the mission on board never changes: nothing is
-partially applied, and every rejection is counted."""
+MISSION_COUNT gets NO_SPACE and changes nothing; a NaN or out-of-range coordinate INVALID_PARAMx, an
+unsupported frame UNSUPPORTED_FRAME - at whatever item it comes - and every rejection is counted. What is
+left on board is each autopilot's own: PX4 writes into its other mission slot and keeps the old mission
+whole; ArduPilot truncated its mission to the count and wrote each item as it arrived, so it holds the
+new items before the refused one, then what is left of the old mission (tests/fixtures/autopilot_rules.py).
+"""
+import dataclasses
 import math
 import sys
 from pathlib import Path
 
+import pytest
 from hypothesis import given, strategies as st
 
 from emulator import EmulatorConfig, grid
@@ -44,18 +49,32 @@ class Gcs:
         return None
 
 
-_EMU = {}
+_EMU: dict[str, dict] = {}
 
 
-def vehicle():
-    """One emulated vehicle holding mission B for all examples (a rejected upload must leave it as is)."""
-    if not _EMU:
-        emu = Emulation(EmulatorConfig(vehicles=grid(1), base_ports=(0,), origin=ORIGIN))
+def vehicle(family: str = "ardupilot"):
+    """One emulated vehicle per autopilot, put back to mission B before each example."""
+    if family not in _EMU:
+        spec = tuple(dataclasses.replace(v, family=family) for v in grid(1))
+        emu = Emulation(EmulatorConfig(vehicles=spec, base_ports=(0,), origin=ORIGIN))
         g = Gcs(emu)
         b = simple_mission(ORIGIN, [(10, 0), (20, 5), (30, 10)])
         assert g.upload(lambda s: b[s].to_int_msg(1, 1), len(b)) == M.MAV_MISSION_ACCEPTED
-        _EMU.update(emu=emu, gcs=g, items=emu.vehicles[0].mission.items())
-    return _EMU["emu"], _EMU["gcs"], _EMU["items"]
+        _EMU[family] = dict(emu=emu, gcs=g, items=emu.vehicles[0].mission.items())
+    e = _EMU[family]
+    e["emu"].vehicles[0].mission.load(0, e["items"])
+    return e["emu"], e["gcs"], e["items"]
+
+
+def left_after_refusal(family, before, n, k, now):
+    """PX4: the old mission. ArduPilot: new items 0..k-1 (item 0 is its home, kept as its own), then old
+    items k..min(m, n)-1."""
+    if family == "px4":
+        return now == before
+    m = len(before)
+    if len(now) != max(k, min(m, n)) or now[k:] != before[k:min(m, n)]:
+        return False
+    return all((it.x, it.y) == (good_item(s).x, good_item(s).y) for s, it in enumerate(now[1:k], start=1))
 
 
 def good_item(seq: int):
@@ -104,10 +123,11 @@ def expected(kind, value, frames) -> int | None:
             "alt": M.MAV_MISSION_INVALID_PARAM7}[kind]
 
 
+@pytest.mark.parametrize("family", ["ardupilot", "px4"])
 @fuzz(150)
-@given(st.integers(1, 30), st.data(), BAD)
-def test_bad_item_anywhere_is_refused_and_nothing_applied(n, data, bad):
-    emu, g, before = vehicle()
+@given(n=st.integers(1, 30), data=st.data(), bad=BAD)
+def test_bad_item_anywhere_is_refused_and_what_stays_is_the_autopilots_own(family, n, data, bad):
+    emu, g, before = vehicle(family)
     k = data.draw(st.integers(0, n - 1), label="bad index")
     want = expected(*bad, emu.vehicles[0].mission.frames)
     if bad[0] == "frame" and want is None:         # a frame the protocol core takes: the autopilot's store decides
@@ -116,10 +136,10 @@ def test_bad_item_anywhere_is_refused_and_nothing_applied(n, data, bad):
     got = g.upload(lambda s: bad_item(s, *bad) if s == k else good_item(s), n)
     if want is None:                               # a supported frame after all: a legitimate upload
         assert got == M.MAV_MISSION_ACCEPTED
-        emu.vehicles[0].mission.load(0, before)    # put mission B back for the next example
         return
     assert got == want, f"item {k} of {n} with {bad}: got {got}, want {want}"
-    assert emu.vehicles[0].mission.items() == before
+    now = emu.vehicles[0].mission.items()
+    assert left_after_refusal(family, before, n, k, now), (family, n, k, len(before), now)
     assert sum(emu.vehicles[0].mission.rejected.values()) == rejected + 1
 
 
