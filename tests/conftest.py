@@ -23,6 +23,9 @@ SLOW_FIRST = (
     "tests/integration/test_run_exit_codes.py",
     "tests/integration/test_record_foxglove_live.py",
     "tests/integration/test_agent_cli.py",
+    "tests/integration/test_run_resume.py",
+    "tests/unit/test_scenario.py",
+    "tests/unit/test_planner_solvers.py",
 )
 # tests sharing one expensive module fixture run on one worker (`--dist loadgroup`), which builds it once
 SHARED_FIXTURE = {"tests/integration/test_record_foxglove_live_run.py": "live_run"}
