@@ -18,6 +18,12 @@ Channels (topic: message_encoding, schema) - every one opens in Foxglove and Lic
   /log                           protobuf, foxglove.Log       one line per event
   <zenoh key>                    json, swarm.bus              every sample of the tapped key space (JSON payloads);
                                  protobuf, swarm.BusBytes     other payloads, as `bytes payload = 1`
+The plan picture is the whole plan (every target, route and obstacle: ~0.5 MB and ~0.1 s of Python
+at 1000 targets), so it is redrawn at most once per PICTURE_NS of log time and at most PICTURE_RATE
+bytes a log second (at 1000 targets once every ~2.5 s), as the view stands then (deterministic: log
+times and sizes only): the first at once, one due with the next input past the gap, or at finish().
+Every event is still its own record; without the bound a 1000-target run drew one per target_start
+and target_done, the writer fell minutes behind and the recorder's back-pressure held the run loop.
 Times: log_time = wall clock (receive or send time: the tlog export writes it); publish_time and the
 `timestamp` fields of Foxglove messages = the mission clock (swarmlink.record.clock; 0 = mission
 start); telemetry carries `mission_time` in seconds for plots against mission time.
@@ -53,6 +59,8 @@ _TELEMETRY = ('{"mission_time":%r,"altitude":%r,"altitude_amsl":%r,"speed":%r,"c
 _RAW_SCHEMA = (rawframe.SCHEMA_NAME, "protobuf", rawframe.DESCRIPTOR_SET)
 _RAW_JSON_SCHEMA = (rawframe.SCHEMA_NAME, "jsonschema", json.dumps(rawframe.JSON_SCHEMA).encode())
 SLOW_MS = 1000               # telemetry and the vehicle in 3D: at most once per this much vehicle time
+PICTURE_NS = 1_000_000_000   # the plan picture: at most once per this much log (wall) time, the latest state
+PICTURE_RATE = 200_000       # bytes of plan picture per log s at most (a bigger plan is drawn less often)
 
 
 def _dumps(d: Any) -> bytes:
@@ -89,9 +97,16 @@ class Content:
         self._last_fix: dict[int, int] = {}
         self._last_slow: dict[int, int] = {}
         self._battery: dict[int, int] = {}
+        self._picture_due = False
+        self._last_picture: int | None = None       # log time of the last plan picture
+        self._last_t = 0                             # log time of the last input
+        self._picture_gap = PICTURE_NS               # log ns until the next picture (longer for big ones)
+        self.pictures = 0                            # plan pictures drawn (each a /plan/geojson and a /plan/scene)
 
     # -- MAVLink -------------------------------------------------------------------------------
     def mavlink(self, link: str, direction: str, raw: bytes, h: Any, msg: Any, t: int) -> None:
+        if self._picture_due:
+            self._picture_if_time(t)
         out = self.out
         pt = self.clock.mission_ns(t)
         cid = self._raw_cid.get((link, direction))
@@ -172,6 +187,8 @@ class Content:
 
     # -- the bus, events, the plan -------------------------------------------------------------
     def zenoh(self, key: str, payload: bytes, t: int) -> None:
+        if self._picture_due:
+            self._picture_if_time(t)
         out = self.out
         if payload[:1] == b"{":
             out.add(out.channel(key, "json", _BUS_JS), payload, t, self.clock.mission_ns(t))
@@ -190,14 +207,31 @@ class Content:
         out.add(out.channel("/log", "protobuf", lambda: fg.schema(fg.LOG)), fg.log_message(level, line, name, pt),
                 t, pt)
         if self.view is not None and self.view.event(ev):
-            self.plan_picture(t, pt)
+            self._picture_due = True
+            self._picture_if_time(t, pt)
             if kind == "link":
                 self.vehicle(ev["uav"], t, pt)
+        elif self._picture_due:
+            self._picture_if_time(t, pt)
+
+    def _picture_if_time(self, t: int, pt: int | None = None) -> None:
+        self._last_t = max(self._last_t, t)
+        if self._last_picture is None or t - self._last_picture >= self._picture_gap:
+            self.plan_picture(t, self.clock.mission_ns(t) if pt is None else pt)
+
+    def finish(self) -> None:
+        """The last input was given: the plan picture still due is drawn (at the last input's time)."""
+        if self._picture_due and self.view is not None:
+            self.plan_picture(self._last_t, self.clock.mission_ns(self._last_t))
 
     def plan_picture(self, t: int, pt: int) -> None:
+        self._picture_due, self._last_picture = False, t
+        self.pictures += 1
         v, out = self.view, self.out
-        out.add(out.channel("/plan/geojson", "protobuf", lambda: fg.schema(fg.GEOJSON)), v.geojson_message(), t, pt)
-        out.add(out.channel("/plan/scene", "protobuf", lambda: fg.schema(fg.SCENE_UPDATE)), v.scene_message(pt), t, pt)
+        geo, scene = v.geojson_message(), v.scene_message(pt)
+        out.add(out.channel("/plan/geojson", "protobuf", lambda: fg.schema(fg.GEOJSON)), geo, t, pt)
+        out.add(out.channel("/plan/scene", "protobuf", lambda: fg.schema(fg.SCENE_UPDATE)), scene, t, pt)
+        self._picture_gap = max(PICTURE_NS, (len(geo) + len(scene)) * 1_000_000_000 // PICTURE_RATE)
 
     def run_info(self, scenario_toml: str | None, rate: Any, world: Any = None) -> None:
         """The world for the plan picture (given, or from the scenario's text) and the clock's rate (`--speed`)."""

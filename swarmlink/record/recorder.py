@@ -81,6 +81,7 @@ class Recorder:
         self._interval = flush_interval
         self._max_backlog = max_backlog
         self._last_flush = time.monotonic()
+        self.held_s = 0.0               # wall s callers waited on a full backlog (back-pressure), all together
         self._q: queue.SimpleQueue | None = None
         self._thread: threading.Thread | None = None
         if threaded:
@@ -98,8 +99,13 @@ class Recorder:
         q = self._q
         if q is not None:
             if q.qsize() > self._max_backlog:      # back-pressure, never loss: wait for the writer
+                t0 = time.monotonic()
                 while q.qsize() > self._max_backlog // 2 and self._thread.is_alive():
                     time.sleep(0.001)
+                held = time.monotonic() - t0
+                self.held_s += held
+                if held >= 1.0:     # the caller (the run loop, a bus callback) stood still that long: say so
+                    log.warning("recorder: writer %d inputs behind, a caller waited %.1f s", self._max_backlog, held)
             q.put((fn, args))
         else:
             with self._lock:
@@ -271,6 +277,7 @@ class Recorder:
         with self._lock:
             if not self._finished:
                 self._finished = True
+                self._content.finish()
                 self._w.finish()
                 if self._file is not None:
                     self._file.close()

@@ -399,3 +399,64 @@ def test_the_vehicle_template_decodes_as_the_sdks_message():
     v.position(1, 0.0, 0.0, 0.0)
     c = dec(v.vehicle_message(1, 0)).entities[0].cubes[0].pose.position
     assert (c.x, c.y, c.z) == (0.0, 0.0, 0.0)
+
+
+def _world_toml(n_targets):
+    head = ('[mission]\nname = "p"\norigin = { lat = 47.0, lon = 8.0, alt = 400.0 }\n'
+            '[[uav]]\nid = 1\nstart = [0.0, 0.0, 30.0]\n')
+    return head + "".join(f'[[target]]\nid = {i}\nposition = [{10.0 * i}, {5.0 * (i % 40)}, 30.0]\n'
+                          f'deadline = 900.0\n' for i in range(1, n_targets + 1))
+
+
+def _pictures(path):
+    rec, msgs = messages_of(path)
+    geo = [(m.log_time, json.loads(decode(rec, ch, m.data).geojson)) for ch, m in msgs if ch.topic == "/plan/geojson"]
+    scenes = [m.log_time for ch, m in msgs if ch.topic == "/plan/scene"]
+    assert [t for t, _ in geo] == scenes
+    return geo, msgs
+
+
+def test_the_plan_picture_is_bounded_per_log_second_and_the_last_state_is_drawn(tmp_path):
+    """A target_start or target_done redraws the whole plan (~0.5 MB at 1000 targets): one per event made
+    the writer fall minutes behind on a 1000-target run, and its back-pressure held the run loop."""
+    from swarmlink.record.content import PICTURE_NS
+    path = str(tmp_path / "p.mcap")
+    rec = Recorder(path, threaded=False, clock_ns=lambda: T0_NS)
+    rec.write_run_info(scenario="p", vehicles=1, targets=3, scenario_toml=_world_toml(3),
+                       plan={"routes": [{"uav": 1, "targets": [1, 2, 3]}]})
+    ms = 1_000_000
+    for i, tid in enumerate((1, 2, 3)):                 # six events within the first 0.6 s
+        rec.event("target_start", time_ns=T0_NS + (200 * i + 100) * ms, time=i, uav=1, target=tid)
+        rec.event("target_done", time_ns=T0_NS + (200 * i + 200) * ms, time=i + 0.5, uav=1, target=tid,
+                  deadline=900.0, late=tid == 2)
+    rec.zenoh("swarm/x", b'{"type":"x"}', time_ns=T0_NS + 1500 * ms)     # past the gap: the due picture
+    rec.event("link", time_ns=T0_NS + 1600 * ms, time=2.0, uav=1, state="lost")    # 0.1 s later: not yet
+    rec.close()                                           # the one still due, at the last input's time
+    geo, msgs = _pictures(path)
+    assert [t - T0_NS for t, _ in geo] == [0, 1500 * ms, 1600 * ms] and 1500 * ms >= PICTURE_NS
+    state = [{f["properties"]["target"]: f["properties"]["state"] for f in g["features"]
+              if f["properties"]["kind"] == "target"} for _, g in geo]
+    assert state[0] == {1: "pending", 2: "pending", 3: "pending"}
+    assert state[1] == {1: "done", 2: "late", 3: "done"} == state[2]
+    kinds = [ch.topic for ch, _ in msgs if ch.topic.startswith("/events/target")]
+    assert len(kinds) == 6                                # every event is still its own record
+
+
+def test_a_big_plan_picture_is_drawn_less_often(tmp_path):
+    from swarmlink.record.content import PICTURE_NS, PICTURE_RATE
+    path = str(tmp_path / "b.mcap")
+    rec = Recorder(path, threaded=False, clock_ns=lambda: T0_NS)
+    n = 600
+    rec.write_run_info(scenario="b", vehicles=1, targets=n, scenario_toml=_world_toml(n),
+                       plan={"routes": [{"uav": 1, "targets": list(range(1, n + 1))}]})
+    for i in range(1, 41):                               # an event every 0.25 s for 10 s
+        rec.event("target_start", time_ns=T0_NS + i * 250_000_000, time=float(i), uav=1, target=i)
+    rec.close()
+    r, msgs = messages_of(path)
+    pics = [(m.log_time, len(m.data)) for ch, m in msgs if ch.topic in ("/plan/geojson", "/plan/scene")]
+    times = sorted({t for t, _ in pics})
+    size = {t: sum(s for u, s in pics if u == t) for t in times}
+    gaps = [(b - a, size[a]) for a, b in zip(times, times[1:])]
+    assert gaps and all(gap >= max(PICTURE_NS, s * 1_000_000_000 // PICTURE_RATE) for gap, s in gaps)
+    assert any(gap > PICTURE_NS for gap, _ in gaps)      # the size, not the second, set the gap here
+    assert len(times) < 10
