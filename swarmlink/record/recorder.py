@@ -99,8 +99,11 @@ class Recorder:
         q = self._q
         if q is not None:
             if q.qsize() > self._max_backlog:      # back-pressure, never loss: wait for the writer
-                t0 = time.monotonic()
-                while q.qsize() > self._max_backlog // 2 and self._thread.is_alive():
+                # only until it is back under the bound (a 1% margin): waiting for half of it made one
+                # turn of the run loop last as long as the writer took for 50,000 inputs; this paces
+                # the caller to the writer in short waits instead
+                t0, resume = time.monotonic(), self._max_backlog - max(1, self._max_backlog // 100)
+                while q.qsize() > resume and self._thread.is_alive():
                     time.sleep(0.001)
                 held = time.monotonic() - t0
                 self.held_s += held

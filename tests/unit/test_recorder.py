@@ -238,3 +238,44 @@ def test_the_mcap_librarys_seeking_reader_opens_it(synth):
         fixes = list(r.iter_messages(topics=["/uav/1/location"]))
         assert fixes and all(ch.topic == "/uav/1/location" for _, ch, _ in fixes)
         assert {m.name for m in r.iter_metadata()} >= {"run", "scenario", "plan"}
+
+
+def test_back_pressure_waits_only_until_the_backlog_is_under_its_bound(tmp_path):
+    """Waiting until the backlog was half of its bound held a caller (the run loop) while the writer
+    did 50,000 inputs; now it goes on as soon as the backlog is back under its bound (1% margin)."""
+    gate = threading.Semaphore(0)
+
+    class Gated:                        # a viewer that takes one record per permit
+        def channel(self, *a):
+            pass
+
+        def message(self, *a):
+            gate.acquire()
+
+    def until(pred):
+        end = time.monotonic() + 30
+        while not pred():
+            assert time.monotonic() < end
+            time.sleep(0.001)
+
+    path = str(tmp_path / "g.mcap")
+    rec = Recorder(path, max_backlog=100)
+    rec.add_sink(Gated())
+    sent = [0]
+
+    def produce():
+        for k in range(300):
+            rec.zenoh("swarm/g", b'{"k":%d}' % k)
+            sent[0] += 1
+    th = threading.Thread(target=produce, daemon=True)
+    th.start()
+    until(lambda: rec.backlog == 101)          # the writer stuck on its first record: the producer waits
+    s0 = sent[0]
+    gate.release(3)                             # three inputs written: 98 behind, under the bound again
+    until(lambda: sent[0] >= s0 + 3)
+    gate.release(10_000)
+    th.join(30)
+    assert rec.close() == 300 and rec.held_s > 0
+    ks = []
+    read(path, lambda ch, m: ks.append(json.loads(m.data)["k"]))
+    assert ks == list(range(300))
