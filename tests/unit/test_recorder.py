@@ -269,10 +269,12 @@ def test_back_pressure_waits_only_until_the_backlog_is_under_its_bound(tmp_path)
             sent[0] += 1
     th = threading.Thread(target=produce, daemon=True)
     th.start()
-    until(lambda: rec.backlog == 101)          # the writer stuck on its first record: the producer waits
+    # the writer stuck on its first record, the producer waiting: 101 queued, or 100 when the writer took
+    # its first input only after the producer had filled the queue (a late thread start, under load)
+    until(lambda: rec.backlog >= 100 and sent[0] - rec.backlog == 1)
     s0 = sent[0]
-    gate.release(3)                             # three inputs written: 98 behind, under the bound again
-    until(lambda: sent[0] >= s0 + 3)
+    gate.release(3)                             # three inputs written: under the bound again, the producer
+    until(lambda: sent[0] >= s0 + 3)            # refills (waiting for half the bound it would stay put)
     gate.release(10_000)
     th.join(30)
     assert rec.close() == 300 and rec.held_s > 0
