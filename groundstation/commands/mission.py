@@ -25,7 +25,10 @@ Exit status 0 only when every transfer completed and was acknowledged; 1 when th
 timed out (the message says at which item and with which MAV_MISSION_RESULT); 2 for bad input.
 Before a mission upload the vehicle's mission is read, and after a failed one read again, so the
 message says what the vehicle now holds: ArduPilot writes items as they arrive ("partial mission:
-items 0..k-1 of the new one"), PX4 switches only to a complete mission ("old mission intact")."""
+items 0..k-1 of the new one"), PX4 switches only to a complete mission ("old mission intact"). An
+error or silence after the last item was sent is decided by that read-back: ArduPilot answers a re-sent
+last item with MAV_MISSION_ERROR when only its final ACK was lost, so a mission read back equal to the
+new one is a success ("confirmed_by": "readback" in --json)."""
 
 PROGRESS_MIN_ITEMS = 20
 READBACK_WAIT = 12.0     # s: a read-back after a failed upload is retried this long while the vehicle
@@ -85,6 +88,7 @@ class _Progress:
 def run(args: argparse.Namespace) -> int:
     from groundstation import missionfile
     from swarmlink.mavlink.gcs import Gcs, LinkError
+    from swarmlink.mavlink.mission_work import SUCCESS
     from swarmlink.mavlink.transport import TransportError
 
     if args.retries < 0 or not args.budget >= 0:
@@ -121,6 +125,7 @@ def run(args: argparse.Namespace) -> int:
             raise CliError(str(e), FAILED) from None
         log(f"swarm mission: vehicle {peer.sysid}:{peer.compid} on {args.address}")
         downloaded = {}
+        confirmed = {}           # upload type -> True: its failure after the last item was undone by the read-back
         for t in types:
             code = MISSION_TYPES[t]
             if args.action == "upload":
@@ -134,9 +139,15 @@ def run(args: argparse.Namespace) -> int:
                 res = gcs.upload(items, code, _Progress(f"upload {t}", len(items), args.quiet))
                 n = len(items)
                 if not res.ok and code == 0 and not args.no_readback:
-                    held = _holds(gcs, items, old, peer, log)
+                    held, kind = _holds(gcs, items, old, peer, log)
                     report["holds"] = held
-                    res = replace(res, message=f"{res.message}; the vehicle now holds {held}")
+                    if res.after_last and kind == "new":     # the read-back decides: stored, the final ACK lost
+                        confirmed[t] = True
+                        res = replace(res, status=SUCCESS, mission_result=None, item=None,
+                                      message=f"uploaded {n} items, confirmed by reading them back ({res.message}; "
+                                              f"the vehicle holds {held})")
+                    else:
+                        res = replace(res, message=f"{res.message}; the vehicle now holds {held}")
             elif args.action == "download":
                 res, got = gcs.download(code, _Progress(f"download {t}", 0, args.quiet))
                 downloaded[t] = missionfile.from_vehicle(got, peer.autopilot) if code == 0 and not args.raw else got
@@ -145,7 +156,8 @@ def run(args: argparse.Namespace) -> int:
                 res = gcs.clear(code)
                 n = 0
             report["transfers"].append({"type": t, "items": n, "status": res.status, "message": res.message,
-                                        "mission_result": res.mission_result, "item": res.item})
+                                        "mission_result": res.mission_result, "item": res.item,
+                                        **({"confirmed_by": "readback"} if confirmed.get(t) else {})})
             if not res.ok:
                 if args.json:
                     print_json(report)
@@ -175,15 +187,16 @@ def _snapshot(gcs, log):
     return None
 
 
-def _holds(gcs, items, old, peer, log) -> str:
-    """Read the mission back after a failed upload and say what the vehicle holds, in words."""
+def _holds(gcs, items, old, peer, log) -> tuple[str, str]:
+    """Read the mission back after a failed upload: (what the vehicle holds in words, Holding.kind or
+    "unknown")."""
     from swarmlink.mavlink.autopilots import for_heartbeat
     from swarmlink.mavlink.autopilots.holding import holding
     from swarmlink.mavlink.items import mavlink as M
 
     heard = gcs.mission.heard_at is not None and time.monotonic() - gcs.mission.heard_at < 1.0
     if not heard and gcs.wait_for("HEARTBEAT", timeout=3.0) is None:
-        return "an unknown mission: the vehicle is not heard"
+        return "an unknown mission: the vehicle is not heard", "unknown"
     end = time.monotonic() + READBACK_WAIT
     while True:
         res, got = gcs.download(0)
@@ -196,7 +209,8 @@ def _holds(gcs, items, old, peer, log) -> str:
             "asking again")
         time.sleep(0.5)
     if not res.ok:
-        return f"an unknown mission: the read-back failed ({res.message})"
+        return f"an unknown mission: the read-back failed ({res.message})", "unknown"
     ap = for_heartbeat(peer.autopilot, peer.mav_type)
-    return holding(items, old, got, ap.storage).describe()
+    h = holding(items, old, got, ap.storage)
+    return h.describe(), h.kind
 

@@ -65,7 +65,7 @@ STAGE_NEXT: dict[Stage, frozenset[Stage]] = {
     Stage.QUIET: frozenset({Stage.QUEUED}),
     Stage.QUEUED: frozenset({Stage.UPLOAD}),
     Stage.UPLOAD: frozenset({Stage.VERIFY, Stage.QUEUED, Stage.CHECK}),
-    Stage.CHECK: frozenset({Stage.QUEUED}),
+    Stage.CHECK: frozenset({Stage.QUEUED, Stage.READY}),    # READY: read back equal after a lost final ACK
     Stage.VERIFY: frozenset({Stage.READY}),
     Stage.READY: frozenset(),
 }
@@ -117,7 +117,7 @@ class Preparation:
         self.queue: list[int] = []
         self.ops: dict[int, Any] = {}
         self.attempts = {u: 0 for u in vehicles}
-        self.failed: dict[int, str] = {}         # why an upload being checked (Stage.CHECK) failed
+        self.failed: dict[int, Any] = {}         # the Result of an upload being checked (Stage.CHECK)
         self.timeout = options.connect_timeout + 60 + 0.4 * len(vehicles)
         self.t0 = wall()
 
@@ -187,19 +187,33 @@ class Preparation:
                 self._move(u, Stage.VERIFY)
                 self.ops[u] = v.link.mission.download()      # keeps its slot: verified right away
             elif self._heard(u):
-                self.failed[u] = op.result.message
+                self.failed[u] = op.result
                 self._move(u, Stage.CHECK)
                 self.ops[u] = v.link.mission.download()      # what did the failed upload leave there?
             else:
                 self._retry(u, op.result.message, "an unknown mission (the vehicle is not heard)")
             return
         if self.stage[u] is Stage.CHECK:
-            held = (holding(self.missions[u], None, op.items, v.link.autopilot.storage).describe() if op.result.ok
-                    else f"an unknown mission (the read-back failed: {op.result.message})")
-            self._retry(u, self.failed.pop(u), held)
+            failed = self.failed.pop(u)
+            h = holding(self.missions[u], None, op.items, v.link.autopilot.storage) if op.result.ok else None
+            if h is not None and h.kind == "new" and failed.after_last:
+                # the read-back decides: ArduPilot answers a re-sent last item with ERROR when only the final
+                # ACK was lost; the mission read back is the new one, so it is verified, not uploaded again
+                v.items = list(self.missions[u])
+                self.log.say(f"UAV {u}: {failed.message}; it holds {h.describe()}: verified by the read-back")
+                self.log.event("mission_uploaded", time=0.0, uav=u, items=len(v.items), confirmed_by="readback")
+                self._verify(u, op)
+                return
+            held = h.describe() if h is not None else f"an unknown mission (the read-back failed: {op.result.message})"
+            self._retry(u, failed.message, held)
             return
         if not op.result.ok:
             raise FleetError(f"mission download from UAV {u} failed: {op.result.message}")
+        self._verify(u, op)
+
+    def _verify(self, u: int, op) -> None:
+        """The read-back equals what the autopilot stores of the mission uploaded: the vehicle is ready."""
+        v = self.vehicles[u]
         ap = v.link.autopilot
         diff = readback_difference(ap.storage.expected_download(v.items), list(op.items), skip_home=ap.home_item)
         if diff:

@@ -4,11 +4,13 @@ Work, common_rows).
 """
 from __future__ import annotations
 
+from dataclasses import replace
+
 from .items import MissionItem, mavlink
 from swarmlink.transitions import Row
 
-from .mission_work import (CL, DN, OP, PROTOCOL_ERROR, RV, SE, SUCCESS, TIMEOUT, Event, OpKind, Operation, Result, Work,
-                           common_rows)
+from .mission_work import (CL, DN, NACK, OP, PROTOCOL_ERROR, RV, SE, SUCCESS, TIMEOUT, Event, OpKind, Operation,
+                           Result, Work, common_rows)
 
 __all__ = ["Upload", "Download", "Clear", "SetCurrent", "make_work"]
 
@@ -59,6 +61,13 @@ class Upload(Work):
 
     def ignore(self, msg, now):
         return []
+
+    def finish(self, result):
+        """A failure once the last item is out is only "after_last": the read-back decides (Result)."""
+        if self.phase is CL and result.status in (NACK, TIMEOUT):
+            result = replace(result, after_last=True, message=f"{result.message} after the last item was sent "
+                             "(a lost final ACK looks the same: read the mission back)")
+        super().finish(result)
 
     def restart(self, now):
         """From MISSION_COUNT again: the vehicle has dropped its side of the transfer."""

@@ -14,11 +14,10 @@ API (what a vehicle calls)::
     srv.set_current(seq)            # the vehicle advanced itself (no event)
     srv.load(mission_type, items)   # preload a mission (no event)
     srv.mission_current_msg(mission_state=None), srv.item_reached_msg(seq)      # builders
-    srv.set_current_command(request, now)   # a CommandServer handler for MAV_CMD_DO_SET_MISSION_CURRENT
+    srv.set_current_command(request, now)   # CommandServer handler of MAV_CMD_DO_SET_MISSION_CURRENT
 
-Replies are addressed to msg.get_srcSystem()/get_srcComponent(); messages addressed to another system
-or component (non-zero target that is not ours) are ignored and return [].  Messages that are not part
-of the mission protocol return [].
+Replies go to msg.get_srcSystem()/get_srcComponent(); messages for another system or component (a non-zero
+target not ours), or not of the mission protocol, return [].
 
 Behaviour (MAVLink mission protocol guide; every transition: swarmlink.mavlink.mission_table): one upload at a
 time. MISSION_COUNT starts an upload; the server requests items with MISSION_REQUEST_INT (or MISSION_REQUEST,
@@ -31,9 +30,10 @@ OPERATION_CANCELLED. By default the new mission replaces the old one only when t
 validated (any error ACK leaves the old mission untouched); `rules` (mission_table.UploadRules, from the
 autopilot's storage) can make the store take items in place (ArduPilot: a failed upload leaves a partial
 mission, announced by MissionReplaced(complete=False)), answer strays otherwise, and refuse reads and clears
-during an upload. If the last item arrives again after the ACK ACCEPTED (the ACK was lost), the ACK is sent
-again. A second GCS that sends COUNT, items or CLEAR_ALL during someone else's upload gets DENIED and does not
-disturb it. Downloads are stateless reads of the store (unless the policy or the rules deny them).
+during an upload, and answer every item that arrives when no upload runs with an error (ArduPilot: so a
+re-sent last item whose final ACK was lost gets MAV_MISSION_ERROR); otherwise the last item arriving again
+after the ACK ACCEPTED is ACKed again (PX4). A second GCS sending COUNT, items or CLEAR_ALL during someone
+else's upload gets DENIED and does not disturb it. Downloads read the store (unless policy or rules deny them).
 
 `policy(operation, mission_type) -> MAV_MISSION_RESULT | None` lets the vehicle refuse an operation
 (an OpKind: "upload", "clear", "set_current", "download"), e.g. MAV_MISSION_DENIED while armed.
@@ -324,7 +324,9 @@ class MissionServer:
         return [self._ack(src, mavlink.MAV_MISSION_ACCEPTED, t)]
 
     def _item_when_idle(self, msg, now):
-        la, src = self._last_accepted, self._src(msg)
+        la, src, t, idle = self._last_accepted, self._src(msg), self._mtype(msg), self.rules.idle_item
+        if idle is not None:                           # ArduPilot: not receiving, whatever the item
+            return [self._ack(src, idle if t in self.types else mavlink.MAV_MISSION_UNSUPPORTED, t)]
         if la and la[0] == src and la[1] == self._mtype(msg) and msg.seq == la[2] - 1:
             return [self._ack(src, mavlink.MAV_MISSION_ACCEPTED, la[1])]
         self.violations += 1

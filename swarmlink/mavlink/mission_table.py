@@ -29,12 +29,18 @@ class UploadRules:
     ERROR), None: the uploader's clear abandons its upload, anyone else's is DENIED.
     ack_cancels: an error MISSION_ACK from the uploader ends its upload (False: ignored, ArduPilot's
     MissionItemProtocol has no MISSION_ACK handler; only its own 8 s timeout ends it).
+    idle_item: the MISSION_ACK that answers every MISSION_ITEM(_INT) arriving while no upload runs, a
+    repeated last item whose final ACK was lost included (ArduPilot: ERROR, GCS_MAVLINK::handle_mission_item
+    `!prot->receiving`), so the stored mission is known only by reading it back; None: the uploader's
+    repeat of the last item of its completed upload is ACKed ACCEPTED again, any other item is dropped (PX4:
+    handle_mission_item_both, `_transfer_seq == wp.seq + 1` "the GCS did not receive the last ack").
     """
     in_place: bool = False
     stray: str = "request"
     busy_read: int | None = None
     busy_clear: int | None = None
     ack_cancels: bool = True
+    idle_item: int | None = None
 
 
 ATOMIC = UploadRules()
@@ -71,7 +77,7 @@ EVENTS = {
 ID, RX = State.IDLE, State.RECEIVING
 TRANSITIONS: dict[tuple[State, Event], Row] = {
     (ID, Event.COUNT): Row((ID, RX), "_start_upload"),          # receiving; refused, or empty: committed at once
-    (ID, Event.ITEM): Row((ID,), "_item_when_idle"),           # only a repeated last item: re-ACK
+    (ID, Event.ITEM): Row((ID,), "_item_when_idle"),           # a repeated last item: re-ACK, or rules.idle_item
     (ID, Event.REQUEST_LIST): Row((ID,), "_send_count"),
     (ID, Event.REQUEST): Row((ID,), "_send_item"),
     (ID, Event.CLEAR): Row((ID,), "_clear"),

@@ -87,6 +87,10 @@ class Result:
     message: str = ""
     mission_result: int | None = None   # the vehicle's MAV_MISSION_RESULT when status == "nack"
     item: int | None = None             # the item the failure happened at, when it applies
+    # an upload that failed after its last item was sent (an error ACK or no final ACK): the vehicle may
+    # hold the whole mission - ArduPilot answers a re-sent last item with MAV_MISSION_ERROR once it has
+    # stored it, when the final ACK was lost - so only a read-back says whether it failed
+    after_last: bool = False
 
     @property
     def ok(self) -> bool:

@@ -20,8 +20,10 @@ from typing import Any
 EVENTS: dict[str, tuple[str, dict[str, tuple[str, bool]]]] = {
     "plan": ("the plan the ground station flies (as `swarm plan --json`)",
              {"time": ("num", True), "plan": ("obj", True)}),
-    "mission_uploaded": ("a UAV's mission was uploaded and acknowledged",
-                         {"time": ("num", True), "uav": ("int", True), "items": ("int", True)}),
+    "mission_uploaded": ("a UAV's mission was uploaded and acknowledged; confirmed_by = \"readback\": its final ACK "
+                         "was lost (the vehicle answered an error or nothing) and the read-back is the new mission",
+                         {"time": ("num", True), "uav": ("int", True), "items": ("int", True),
+                          "confirmed_by": ("str", False)}),
     "target_start": ("a UAV arrived at a target and starts its first remaining activity",
                      {"time": ("num", True), "uav": ("int", True), "target": ("int", True)}),
     "activity": ("one activity (fly, detect, handle, assess) of a UAV on a target ended",

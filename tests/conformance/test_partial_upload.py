@@ -1,7 +1,8 @@
 """A failed upload is never a success, and `swarm mission upload` says what the vehicle holds after it,
 from a read-back: an emulated ArduCopter (in place: "partial mission: items 0..k-1 of the new one, then
 ... of the old one") and an emulated PX4 (atomic: "old mission intact"), one emulator process, real
-UDP, the link cut by a relay at a chosen item or an item the autopilot refuses."""
+UDP, the link cut by a relay at a chosen item or an item the autopilot refuses; and a lost final ACK,
+which the read-back decides."""
 from __future__ import annotations
 
 import json
@@ -80,3 +81,31 @@ def test_a_link_cut_mid_upload_fails_and_the_read_back_says_what_is_held(emu, tm
     assert cut.is_set()
     assert code == 1 and not report["ok"] and report["transfers"][0]["status"] == "timeout"
     assert report["holds"] == says, report
+
+
+@pytest.mark.parametrize("sysid, confirmed", [(1, True), (2, False)])
+def test_a_lost_final_ack_is_decided_by_the_read_back(emu, tmp_path, capsys, sysid, confirmed):
+    """The relay drops the vehicle's first MISSION_ACK ACCEPTED; the client re-sends the last item.
+    ArduPilot answers it MAV_MISSION_ERROR (GCS_MAVLINK::handle_mission_item, GCS_Common.cpp: not
+    receiving), the read-back is the new mission: a success, "confirmed_by": "readback". PX4 ACKs the
+    repeat ACCEPTED (handle_mission_item_both, mavlink_mission.cpp): a success of its own."""
+    assert upload(tmp_path, capsys, "old.txt", wpl(12, 1), direct(emu, sysid))[0] == 0
+    parser = M.MAVLink(None)
+    dropped = threading.Event()
+
+    def tap(data, to_vehicle):
+        relay.loss = 0.0
+        if to_vehicle or dropped.is_set():
+            return
+        for m in parser.parse_buffer(data) or []:
+            if m.get_type() == "MISSION_ACK" and m.type == M.MAV_MISSION_ACCEPTED:
+                relay.loss = 1.0                       # this datagram only: the next one resets it
+                dropped.set()
+    with LossyRelay(emu.address(sysid)[1], loss=0.0, dup=0.0, jitter=0.0, tap=tap) as relay:
+        code, report = upload(tmp_path, capsys, "new.txt", wpl(15, 2), relay.address)
+    assert dropped.is_set()
+    tr = report["transfers"][0]
+    assert code == 0 and report["ok"] and tr["status"] == "success", report
+    assert (tr.get("confirmed_by") == "readback") is confirmed, report
+    if confirmed:
+        assert report["holds"].startswith("the whole new mission") and "MAV_MISSION_ERROR" in tr["message"], report

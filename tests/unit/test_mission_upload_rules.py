@@ -201,3 +201,89 @@ def test_holding_names_each_case():
     assert h.describe() == "partial mission: items 0..1 of the new one, then items 2..4 of the old one (5 items)"
     assert holding(new, None, new[:3], st).describe() == "partial mission: items 0..2 of the new one (3 items)"
     assert holding(new, old, [item(0, 9)], st).kind == "other"
+
+
+def upload_all(srv, its, now=0.0):
+    """A complete upload, message by message: the last answer (the final ACK)."""
+    out = srv.handle(count(len(its)), now)
+    for it in its:
+        out = srv.handle(send(it), now)
+    return out
+
+
+def test_ardupilot_answers_a_repeated_last_item_with_error_though_the_mission_is_stored():
+    """GCS_MAVLINK::handle_mission_item (libraries/GCS_MAVLink/GCS_Common.cpp): `if (!prot->receiving)`
+    send_mission_ack(msg, type, MAV_MISSION_ERROR) - a re-sent last item whose final ACK was lost
+    included; an unknown mission type is UNSUPPORTED (no protocol for it) before that (AP_UPLOAD)."""
+    srv = loaded(AP_RULES)
+    new = [item(k, tag=2) for k in range(4)]
+    assert acks(upload_all(srv, new)) == [M.MAV_MISSION_ACCEPTED]
+    assert acks(srv.handle(send(new[-1]), 1.0)) == [M.MAV_MISSION_ERROR]        # the repeat: an error
+    assert acks(srv.handle(send(new[1], OTHER), 1.0)) == [M.MAV_MISSION_ERROR]  # any item, anyone
+    stray = w(M.MAVLink_mission_item_int_message(1, 1, 0, 3, 16, 0, 1, 0, 0, 0, 0, 0, 0, 0.0, 7))
+    assert acks(MissionServer(1, rules=AP_RULES, mission_types=(0,)).handle(stray, 0.0)) == [M.MAV_MISSION_UNSUPPORTED]
+    assert list(srv.items()) == new and srv.state is State.IDLE and not srv.pop_events()[1:]
+
+
+def test_px4_acks_a_repeated_last_item_again():
+    """handle_mission_item_both (src/modules/mavlink/mavlink_mission.cpp), MAVLINK_WPM_STATE_IDLE:
+    `_transfer_seq == wp.seq + 1` -> MAV_MISSION_ACCEPTED, "the GCS did not receive the last ack and
+    sent the same item again" (PX4_UPLOAD)."""
+    srv = loaded(PX4_RULES)
+    new = [item(k, tag=2) for k in range(4)]
+    assert acks(upload_all(srv, new)) == [M.MAV_MISSION_ACCEPTED]
+    assert acks(srv.handle(send(new[-1]), 1.0)) == [M.MAV_MISSION_ACCEPTED]
+    assert list(srv.items()) == new
+
+
+def client_against(rules, new, *, drop_final_ack, validate=None, old=6):
+    """A MissionClient uploading `new` to a MissionServer with `rules`, fake time, the server's first
+    MISSION_ACK ACCEPTED lost when `drop_final_ack`: (the client's Result, the server)."""
+    from swarmlink.mavlink.mission_client import MissionClient
+    srv = MissionServer(1, rules=rules, item_timeout=1.0, retries=7, validate=validate)
+    srv.load(0, [item(k, tag=1) for k in range(old)])
+    cli = MissionClient(target=(1, 1), sysid=GCS[0], compid=GCS[1], timeout=0.5, item_timeout=0.25)
+    op = cli.upload(new)
+    now, to_vehicle, dropped = 0.0, [], False
+    while not op.done and now < 60.0:
+        to_vehicle += cli.poll(now)
+        back = []
+        for m in to_vehicle:
+            back += srv.handle(w(m), now)
+        to_vehicle = []
+        back += srv.poll(now)
+        for m in back:
+            if drop_final_ack and not dropped and m.get_type() == "MISSION_ACK" and m.type == M.MAV_MISSION_ACCEPTED:
+                dropped = True
+                continue
+            to_vehicle += cli.handle(over_the_wire(m, 1, 1), now)
+        now += 0.05
+    return op.result, srv
+
+
+def test_the_client_marks_an_error_after_the_last_item_for_the_read_back_to_decide():
+    """ArduPilot (GCS_Common.cpp, as above): the final ACK lost, the client re-sends the last item and
+    gets MAV_MISSION_ERROR: a failure "after_last", while the vehicle holds the whole new mission - the
+    read-back (holding) says "new". PX4 re-ACKs: a plain success."""
+    new = [item(k, tag=2) for k in range(5)]
+    res, srv = client_against(AP_RULES, new, drop_final_ack=True)
+    assert (res.status, res.mission_result, res.after_last) == ("nack", M.MAV_MISSION_ERROR, True), res
+    assert "after the last item was sent" in res.message
+    got = list(srv.items())
+    assert got == new and holding(new, None, got, by_name("unknown").storage).kind == "new"
+    res, _ = client_against(PX4_RULES, new, drop_final_ack=True)
+    assert res.ok and not res.after_last, res
+    res, _ = client_against(AP_RULES, new, drop_final_ack=False)
+    assert res.ok and not res.after_last, res
+
+
+def test_a_refused_last_item_is_after_last_but_its_read_back_is_not_the_new_mission():
+    """Never a false success: ArduPilot refusing the last item itself (MissionItemProtocol::handle_mission_item
+    ends the transfer, keeping what was written) is an error after the last item too, but the read-back
+    holds the old item there, so it is not "new"."""
+    new = [item(k, tag=2) for k in range(5)]
+    res, srv = client_against(AP_RULES, new, drop_final_ack=False,
+                              validate=lambda it: M.MAV_MISSION_UNSUPPORTED if it.seq == 4 else None)
+    assert (res.status, res.mission_result, res.after_last) == ("nack", M.MAV_MISSION_UNSUPPORTED, True), res
+    h = holding(new, [item(k, tag=1) for k in range(6)], list(srv.items()), by_name("unknown").storage)
+    assert h.kind == "partial" and h.written == 4, h

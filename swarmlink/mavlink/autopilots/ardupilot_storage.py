@@ -193,7 +193,7 @@ class ArduPilotStorage(MissionStorage):
     # DENIED, CLEAR_ALL gets ERROR (handle_mission_clear_all: success only when not receiving); it has no
     # MISSION_ACK handler, so only its own upload_timeout_ms (8 s without an item) ends an upload
     upload_rules = UploadRules(in_place=True, stray="nack", busy_read=M.MAV_MISSION_DENIED,
-                               busy_clear=M.MAV_MISSION_ERROR, ack_cancels=False)
+                               busy_clear=M.MAV_MISSION_ERROR, ack_cancels=False, idle_item=M.MAV_MISSION_ERROR)
 
     def __init__(self, capacity: int = CAPACITY_16K):
         self.capacity = capacity
