@@ -45,10 +45,14 @@ def ours(address: str, sysid: int, n: int, out: list) -> None:
             t0 = time.perf_counter()
             r = g.upload(mission(n), limit=LIMIT)
             took, ok, msg = time.perf_counter() - t0, r.ok, r.message
-            if ok:                                         # the vehicle holds exactly what was sent (not timed)
+            # the vehicle holds exactly what was sent (not timed); a failure after the last item was sent
+            # (ArduPilot answers a re-sent last item ERROR when only the final ACK was lost) is decided by it,
+            # as `swarm mission upload` and `swarm run` decide it
+            if ok or r.after_last:
                 rd, got = g.download(limit=LIMIT)
                 ok = rd.ok and [i.command for i in got] == [i.command for i in mission(n)]
-                msg = msg if ok else f"read-back differs: {rd.message}"
+                msg = (msg if r.ok else f"confirmed by the read-back ({msg})") if ok else \
+                    f"read-back differs: {rd.message} ({msg})"
     except Exception as e:  # noqa: BLE001  a failed run is a table entry
         took, ok, msg = time.perf_counter() - t0, False, str(e)
     out.append((took, ok, msg))
@@ -125,6 +129,10 @@ def main() -> int:
                                      client, a.duplicate if loss else 0.0, a.reorder if loss else 0.0)
                 done += k
         failed += sum(1 for _, ok, _ in res["ours"] if not ok)
+        confirmed = sum(1 for _, ok, msg in res["ours"] if ok and msg.startswith("confirmed by the read-back"))
+        if confirmed:
+            print(f"  loss {loss:.0%}: {confirmed} upload(s) confirmed by the read-back (final ACK lost)",
+                  file=sys.stderr)
         for _, ok, msg in res["ours"]:
             if not ok:
                 print(f"  loss {loss:.0%}: failed: {msg}", file=sys.stderr)

@@ -325,9 +325,16 @@ class _Suite:
             self._reply(its[k].to_int_msg(*self.g.target), 1.0)
         done = self._reply(its[2].to_int_msg(*self.g.target), 1.5)
         repeat = self._reply(its[2].to_int_msg(*self.g.target), 1.5) if done is not None else None
-        ok = repeat is not None and repeat.get_type() == "MISSION_ACK" and repeat.type == M.MAV_MISSION_ACCEPTED
-        self.ok("lost final ACK recovered", ok, "last item again -> ACCEPTED again",
-                f"got {repeat.get_type() if repeat else 'nothing'}")
+        got = "nothing" if repeat is None else repeat.get_type()
+        if repeat is not None and got == "MISSION_ACK":
+            got = result_name(repeat.type)
+        if rules.idle_item is None:      # PX4: the repeat of the last item is ACKed again
+            self.ok("repeated last item (lost final ACK)", got == "MAV_MISSION_ACCEPTED",
+                    "last item again -> ACCEPTED again", f"got {got}")
+        else:                            # ArduPilot: any item while not receiving is an error; a read-back decides
+            want = result_name(rules.idle_item)
+            self.ok("repeated last item (lost final ACK)", got == want,
+                    f"last item again -> {want} (the read-back decides a lost final ACK)", f"got {got}")
         first = self._reply(self._count(5))
         self._cancel()
         good = "OPERATION_CANCELLED honoured"

@@ -29,7 +29,9 @@ Upload sends whichever item the vehicle requests (re-requests answered), so dupl
 are harmless; ArduPilot's INVALID_SEQUENCE for a stale item copy is ignored (it keeps receiving) and
 its OPERATION_CANCELLED starts the upload again; an ACCEPTED before the last item was requested is a
 protocol error; any other error ACK ends the operation with status "nack" and the MAV_MISSION_RESULT
-name. `heard_at` is when the target last sent anything; `rtt` the round-trip estimator.
+name. An upload that fails once its last item is out (an error ACK, or no final ACK) has
+`result.after_last`: ArduPilot answers a re-sent last item with ERROR when only the final ACK was lost,
+so the caller's read-back decides (`swarm mission upload`, the fleet's preparation). `heard_at` is when the target last sent anything; `rtt` the round-trip estimator.
 """
 from __future__ import annotations
 

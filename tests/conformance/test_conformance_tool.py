@@ -26,7 +26,7 @@ def test_all_pass_and_missions_restored():
     failed = [c for c in report.checks if c.result != PASS]
     assert failed == [] and report.ok and len(report.checks) >= 25
     names = {c.name for c in report.checks}
-    assert {"round trip fence", "round trip rally", "lost final ACK recovered", "restore mission"} <= names
+    assert {"round trip fence", "round trip rally", "repeated last item (lost final ACK)", "restore mission"} <= names
     assert shell.mission.items(0) == mission and shell.mission.items(1) == fence and shell.mission.items(2) == ()
 
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 import select
 import socket
 import time
+from types import SimpleNamespace
 
 import pytest
 
@@ -45,7 +46,7 @@ class Log:
 class Vehicle1:
     """A vehicle on 127.0.0.1: the MissionServer with ArduPilot's rules, HEARTBEATs from MAVLink 1:1."""
 
-    def __init__(self, refuse_seq):
+    def __init__(self, refuse_seq=None, drop_final_ack=False):
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(("127.0.0.1", 0))
         self.port = self.sock.getsockname()[1]
@@ -54,6 +55,7 @@ class Vehicle1:
         self.peer = None
         self.srv = MissionServer(1, 1, rules=ArduCopter().storage.upload_rules, item_timeout=1.0, retries=7,
                                  validate=lambda it: M.MAV_MISSION_UNSUPPORTED if it.seq == refuse_seq else None)
+        self.drop_final_ack = drop_final_ack       # the first MISSION_ACK ACCEPTED is lost on the way
 
     def serve(self, now):
         while select.select([self.sock], [], [], 0.002)[0]:
@@ -64,6 +66,9 @@ class Vehicle1:
 
     def send(self, msgs):
         for m in msgs:
+            if self.drop_final_ack and m.get_type() == "MISSION_ACK" and m.type == M.MAV_MISSION_ACCEPTED:
+                self.drop_final_ack = False
+                continue
             if self.peer is not None:
                 self.sock.sendto(m.pack(self.mav), self.peer)
 
@@ -101,3 +106,38 @@ def test_a_failed_upload_is_read_back_logged_retried_and_finally_named():
     retried = [t for lvl, t in log.said if lvl == "warning"]
     assert len(retried) == ATTEMPTS - 1 and all(held in t and "uploading again" in t for t in retried)
     assert list(veh.srv.items()) == new[:3] + items(8, tag=1)[3:6]      # ArduPilot's in-place store
+
+
+def test_a_lost_final_ack_is_verified_by_the_read_back_not_uploaded_again():
+    """ArduPilot answers the re-sent last item MAV_MISSION_ERROR (GCS_MAVLINK::handle_mission_item,
+    libraries/GCS_MAVLink/GCS_Common.cpp: not receiving); the CHECK read-back is the new mission, so the
+    vehicle is ready after one upload, with no warning and no second upload."""
+    veh = Vehicle1(drop_final_ack=True)
+    veh.srv.load(0, items(8, tag=1))
+    link = VehicleLink(1, f"udpout:127.0.0.1:{veh.port}", ORIGIN)
+    log = Log()
+    vehicles = Vehicles({1: Vehicle(1, link, Tracker(1, None, (1.0, 1.0, 1.0), {}))})
+    new = items(6, tag=2)
+    new[1] = MissionItem(seq=1, frame=M.MAV_FRAME_GLOBAL_RELATIVE_ALT, command=M.MAV_CMD_NAV_TAKEOFF, z=30.0)
+    new[5] = MissionItem(seq=5, frame=M.MAV_FRAME_GLOBAL_RELATIVE_ALT, command=M.MAV_CMD_NAV_LAND,
+                         param4=1.0, x=new[4].x, y=new[4].y)          # as ArduPilot stores it
+    prep = Preparation(vehicles, {1: new}, SimpleNamespace(mission=SimpleNamespace(origin=ORIGIN)), None, log,
+                       Timeline(time.monotonic), FleetOptions(), time.monotonic)
+    prep.begin()
+    end, done = time.monotonic() + LIMIT, False
+    try:
+        while not done and time.monotonic() < end:
+            now = time.monotonic()
+            link.poll(now)
+            veh.serve(now)
+            if veh.peer is not None:
+                veh.heartbeat()
+            link.receive()
+            done = prep.advance()
+    finally:
+        link.close()
+        veh.sock.close()
+    assert done and not veh.drop_final_ack and prep.attempts[1] == 1, log.said
+    assert not [t for lvl, t in log.said if lvl == "warning"]
+    assert any("MAV_MISSION_ERROR" in t and "verified by the read-back" in t for _, t in log.said), log.said
+    assert list(veh.srv.items()) == new
