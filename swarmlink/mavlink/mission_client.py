@@ -31,7 +31,8 @@ its OPERATION_CANCELLED starts the upload again; an ACCEPTED before the last ite
 protocol error; any other error ACK ends the operation with status "nack" and the MAV_MISSION_RESULT
 name. An upload that fails once its last item is out (an error ACK, or no final ACK) has
 `result.after_last`: ArduPilot answers a re-sent last item with ERROR when only the final ACK was lost,
-so the caller's read-back decides (`swarm mission upload`, the fleet's preparation). `heard_at` is when the target last sent anything; `rtt` the round-trip estimator.
+so the caller's read-back decides (`swarm mission upload`, the fleet's preparation). `heard_at` is
+when the target last sent anything; `rtt` the round-trip estimator.
 """
 from __future__ import annotations
 
