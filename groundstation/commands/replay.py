@@ -64,7 +64,8 @@ def run(args: argparse.Namespace) -> int:
                            {args.direction} if args.direction else None)
         say(f"wrote {n} MAVLink frames to {args.tlog}")
     if args.plot:
-        replay.plot(rp, args.plot)
+        from groundstation.replay_plot import plot
+        plot(rp, args.plot)
         say(f"wrote {args.plot}")
     if args.republish:
         from swarmlink.bus import Bus
