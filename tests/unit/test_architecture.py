@@ -6,7 +6,8 @@
 - swarmlink imports none of the three; nothing but the CLI imports groundstation.commands;
 - no module imports itself back through others (a circle), counting imports inside functions too,
   since a function-level import that closes a circle is the same tangle, only hidden;
-- imports under `if TYPE_CHECKING:` do not count (annotations only).
+- imports under `if TYPE_CHECKING:` do not count (annotations only);
+- no product module is over 400 lines.
 A `from package import name` counts as an import of the submodule that defines `name`.
 """
 from __future__ import annotations
@@ -160,3 +161,9 @@ def test_the_checker_sees_a_forbidden_import_and_a_circle():
     assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
     assert not _may_cross("groundstation.fleet.runtime") and _may_cross("groundstation.fleet.embedded")
     assert _is_cli("groundstation.commands.run") and not _is_cli("groundstation.replay")
+
+
+def test_no_product_module_over_400_lines():
+    """One room per concern: a module past 400 lines is doing two things (the house's rule)."""
+    long = {name: n for name, p in MODULES.items() if (n := len(p.read_text().splitlines())) > 400}
+    assert not long, long
