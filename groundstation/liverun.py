@@ -70,8 +70,9 @@ def unregister(path: Path) -> None:
         pass
 
 
-def _alive(pid) -> bool:
-    if not isinstance(pid, int) or pid <= 0:
+def alive(pid) -> bool:
+    """Whether the process a run's file names still runs (a JSON pid that is no positive int does not)."""
+    if not isinstance(pid, int) or isinstance(pid, bool) or pid <= 0:
         return False
     try:
         os.kill(pid, 0)
@@ -92,7 +93,7 @@ def runs() -> list[dict]:
             continue
         if not isinstance(d, dict) or not isinstance(d.get("endpoint"), str):
             continue
-        if not _alive(d.get("pid")):
+        if not alive(d.get("pid")):
             unregister(p)
             continue
         out.append(dict(d, file=str(p)))

@@ -62,18 +62,6 @@ def new_path() -> Path:
         n += 1
 
 
-def _alive(pid: Any) -> bool:
-    if not isinstance(pid, int) or isinstance(pid, bool) or pid <= 0:
-        return False
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
-
-
 def states(mission: str | None = None) -> list[tuple[Path, dict]]:
     """Every readable run-state (of `mission` when given), oldest first."""
     out = []
@@ -95,7 +83,7 @@ def find_resumable(mission: str) -> tuple[Path, dict]:
         raise ResumeError(f"no run of mission {mission!r} to resume ({liverun.runtime_dir()} holds no run-state "
                           "of it: only a `swarm run --connect` that started its missions leaves one)")
     path, doc = found[-1]
-    if _alive(doc.get("pid")) and doc.get("pid") != os.getpid():
+    if liverun.alive(doc.get("pid")) and doc.get("pid") != os.getpid():
         raise ResumeError(f"the run of mission {mission!r} is still running (pid {doc['pid']}): "
                           "`swarm status` follows it; stop it first to take it over")
     if not isinstance(doc.get("clock"), dict) or doc["clock"].get("start_sim") is None:
