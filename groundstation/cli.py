@@ -21,7 +21,10 @@ COMMANDS = ("plan", "emulate", "run", "demo", "status", "command", "target", "mi
 __all__ = ["COMMANDS", "CliError", "build_parser", "main"]
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The whole parser, or with `only` the parser of that one command: a command line names its command
+    first, and registering the others would import what they need (the planner, numpy, the emulator)
+    for nothing; `swarm status` on a loaded machine paid ~0.9 s of imports for it."""
     p = argparse.ArgumentParser(
         prog="swarm",
         description="MAVLink swarm mission control: plan target allocation with slack, emulate "
@@ -29,7 +32,7 @@ def build_parser() -> argparse.ArgumentParser:
         epilog="Run `swarm COMMAND --help` for the options of each command. Quick start: `swarm demo`.")
     add_version(p, "swarm")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    for name in COMMANDS:
+    for name in COMMANDS if only is None else (only,):
         mod = importlib.import_module(f"groundstation.commands.{name}")
         sp = sub.add_parser(name, help=mod.HELP, description=getattr(mod, "DESCRIPTION", mod.HELP),
                             formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -39,22 +42,31 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def main(argv: list[str] | None = None) -> int:
-    from groundstation.scenario import ScenarioError
+def _scenario_error(e: BaseException) -> bool:
+    """Whether `e` is a ScenarioError, without importing the scenario package (and numpy) to ask: a
+    command that never loaded it cannot have raised one."""
+    model = sys.modules.get("groundstation.scenario.model")
+    return model is not None and isinstance(e, model.ScenarioError)
 
-    args = build_parser().parse_args(argv)
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    only = argv[0] if argv and argv[0] in COMMANDS else None   # else: --help, --version or a typo
+    args = build_parser(only).parse_args(argv)
     try:
         with logging_for(args):
             status = args._run(args)
-    except ScenarioError as e:
-        print(f"swarm {args.command}: error: {e}", file=sys.stderr)
-        return BAD_INPUT
     except CliError as e:
         print(f"swarm {args.command}: error: {e}", file=sys.stderr)
         return e.status
     except KeyboardInterrupt:
         print(f"swarm {args.command}: interrupted", file=sys.stderr)
         return INTERRUPTED
+    except Exception as e:
+        if not _scenario_error(e):
+            raise
+        print(f"swarm {args.command}: error: {e}", file=sys.stderr)
+        return BAD_INPUT
     return int(status or 0)
 
 

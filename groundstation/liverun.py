@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 import time
 from pathlib import Path
 
@@ -38,6 +37,7 @@ def runtime_dir() -> Path:
     elif os.environ.get("XDG_RUNTIME_DIR"):
         d = Path(os.environ["XDG_RUNTIME_DIR"]) / "swarm-bridge"
     else:
+        import tempfile                 # here: `swarm status` should not pay for it where it is not needed
         uid = os.getuid() if hasattr(os, "getuid") else os.getlogin()
         d = Path(tempfile.gettempdir()) / f"swarm-bridge-{uid}"
     d.mkdir(parents=True, exist_ok=True, mode=0o700)

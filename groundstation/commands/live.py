@@ -6,7 +6,6 @@ from __future__ import annotations
 import argparse
 import queue
 import time
-import uuid
 
 from groundstation.commands.common import CliError, print_json
 
@@ -40,6 +39,8 @@ def send(args: argparse.Namespace, command: str, uav: int, extra: dict) -> int:
     """Publish one GcsCommand, wait for the runtime's CommandReply and print it: its text, or with
     --json the object {command, uav, mission, request_id, ok, text}. Exit 0 when the run did it, 1 when it
     refused or did not answer within --timeout."""
+    import uuid
+
     from groundstation.fleet.messages import CommandReply, reply_key
     from swarmlink.bus import keys as bus_keys
     from swarmlink.bus.messages import GcsCommand

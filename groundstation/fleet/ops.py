@@ -8,17 +8,19 @@ ground station decodes that vehicle's read-back with it), a TargetDone the fleet
 operator commands (`swarm command`, `swarm target add`) on gcs/command/<uav>, each answered by a
 CommandReply on gcs/reply/<id>.
 Published (StatusBoard.publish): GcsStatus on gcs/status and the full table (FleetStatus) on
-gcs/status/fleet.
+gcs/status/fleet; the last table is also served there to a get (`swarm status`), with its age.
 """
 from __future__ import annotations
 
+import time
 from enum import StrEnum
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Callable
 
 from groundstation.fleet.events import CollabEvents
 from groundstation.fleet.messages import CommandReply, FleetRow, FleetStatus, reply_key, status_key
 from groundstation.fleet.state import LinkState
 from swarmlink.bus import keys as bus_keys
+from swarmlink.bus import messages as bus_messages
 from swarmlink.bus.messages import GcsCommand, GcsStatus, MissionSidecar, UavState
 from swarmlink.collab.messages import COLLAB_TYPES, HelpAck, TargetDone, Transition
 from swarmlink.rejections import rejection_summary
@@ -132,12 +134,30 @@ class Operator:
 
 
 class StatusBoard:
-    """The run's status table (FleetStatus fields): what the live view renders and the bus carries."""
+    """The run's status table (FleetStatus fields): what the live view renders and the bus carries.
+
+    Each publication is also kept, encoded, and served to `swarm status`'s get on the same key from
+    Zenoh's own thread (Bus.serve), with its age in wall s as the reply's attachment: a user's question
+    is then answered at once, even in the middle of a long loop turn, instead of waiting for the loop's
+    next publication (seconds apart on a loaded machine)."""
 
     def __init__(self, mission: str, run: RunStatus, clock: MissionClock, targets: Targets, vehicles: Vehicles,
-                 tally, recorder=None, bus=None):
+                 tally, recorder=None, bus=None, wall: Callable[[], float] = time.monotonic):
         self.mission, self.run, self.clock, self.targets, self.vehicles = mission, run, clock, targets, vehicles
-        self.tally, self.recorder, self.bus = tally, recorder, bus
+        self.tally, self.recorder, self.bus, self.wall = tally, recorder, bus, wall
+        self._last: tuple[bytes, float] | None = None     # (encoded FleetStatus, wall s): one tuple, swapped whole
+        self._served = bus.serve(status_key(mission), self._answer) if bus is not None else None
+
+    def _answer(self) -> tuple[bytes, bytes] | None:
+        """The last publication and its age (on Zenoh's thread: reads one attribute, takes no lock)."""
+        last = self._last
+        if last is None:
+            return None
+        return last[0], f"{max(0.0, self.wall() - last[1]):.3f}".encode()
+
+    def close(self) -> None:
+        if self._served is not None:
+            self._served.close()
 
     def snapshot(self) -> dict:
         """The FleetStatus fields of the run now, as a dict."""
@@ -178,7 +198,9 @@ class StatusBoard:
                              GcsStatus(time=snap["time"], vehicles=len(snap["rows"]),
                                        targets_completed=snap["targets_completed"],
                                        late_targets=snap["late_targets"], state=snap["state"]))
-            self.bus.publish(status_key(self.mission), FleetStatus(**snap))
+            payload = bus_messages.encode(FleetStatus(**snap))
+            self._last = (payload, self.wall())
+            self.bus.publish_raw(status_key(self.mission), payload)
         except Exception:                          # a closed bus at shutdown
             pass
 

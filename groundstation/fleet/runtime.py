@@ -148,6 +148,7 @@ class Fleet:
 
     def close(self) -> None:
         self.placer.close()
+        self.status.close()
         if self.operator is not None:
             self.operator.close()
         if self.bridge is not None:

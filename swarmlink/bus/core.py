@@ -90,7 +90,7 @@ class Inbox(queue.SimpleQueue):
 
 
 class Subscription:
-    """Handle of one subscription; `close()` undeclares it (idempotent)."""
+    """Handle of one subscription (or queryable, Bus.serve); `close()` undeclares it (idempotent)."""
 
     def __init__(self, bus: "Bus", sub: Any, key_expr: str):
         self._bus, self._sub, self.key_expr = bus, sub, key_expr
@@ -181,12 +181,16 @@ class Bus:
                                 droppable=droppable)
 
     # -- subscribing ---------------------------------------------------------------------------
-    def _declare(self, key_expr: str, handler: Callable[[Any], None], origin: Any = None) -> Subscription:
+    def _declare(self, key_expr: str, handler: Callable[[Any], None], origin: Any = None,
+                 queryable: bool = False) -> Subscription:
         if self._closed:
             raise RuntimeError("bus is closed")
         sub = Subscription(self, None, key_expr)
-        sub._sub = self.session.declare_subscriber(key_expr, handler) if origin is None else \
-            self.session.declare_subscriber(key_expr, handler, allowed_origin=origin)
+        if queryable:
+            sub._sub = self.session.declare_queryable(key_expr, handler)
+        else:
+            sub._sub = self.session.declare_subscriber(key_expr, handler) if origin is None else \
+                self.session.declare_subscriber(key_expr, handler, allowed_origin=origin)
         with self._lock:
             self._subs.append(sub)
         return sub
@@ -203,6 +207,22 @@ class Bus:
             self._count("callback_errors")
             log.exception("bus %s: subscriber callback failed", self.name)
 
+    def _decode(self, key: str, payload: bytes, types: tuple[type, ...] | None, key_expr: str) -> Any:
+        """The valid message in payload (of `types`, if given), counted as received; None (counted and
+        its reason kept) for one that fails strict decoding."""
+        try:
+            msg = bus_messages.decode(payload)
+            if types is not None and not isinstance(msg, types):
+                raise DecodeError(f"unexpected type {type(msg).__name__} on {key_expr}")
+        except DecodeError as e:
+            self._count("malformed")
+            with self._lock:
+                self.malformed_reasons.append((key, str(e)))
+            log.debug("bus %s: dropped malformed sample on %s: %s", self.name, key, e)
+            return None
+        self._count("received")
+        return msg
+
     def subscribe(self, key_expr: str, callback: MessageCallback,
                   types: tuple[type, ...] | None = None) -> Subscription:
         """callback(key, message) for every valid message on key_expr (of `types`, if given).
@@ -215,18 +235,9 @@ class Bus:
                 self._count("dropped_in")
                 return
             key = str(sample.key_expr)
-            try:
-                msg = bus_messages.decode(sample.payload.to_bytes())
-                if types is not None and not isinstance(msg, types):
-                    raise DecodeError(f"unexpected type {type(msg).__name__} on {key_expr}")
-            except DecodeError as e:
-                self._count("malformed")
-                with self._lock:
-                    self.malformed_reasons.append((key, str(e)))
-                log.debug("bus %s: dropped malformed sample on %s: %s", self.name, key, e)
-                return
-            self._count("received")
-            self._call(callback, key, msg)
+            msg = self._decode(key, sample.payload.to_bytes(), types, key_expr)
+            if msg is not None:
+                self._call(callback, key, msg)
 
         return self._declare(key_expr, handler)
 
@@ -265,6 +276,43 @@ class Bus:
                 self.on_mail(self)
 
         return q, self.subscribe(key_expr, put, types)
+
+    # -- queries -------------------------------------------------------------------------------
+    def serve(self, key_expr: str, answer: Callable[[], tuple[bytes, bytes] | None]) -> Subscription:
+        """Answer every get on key_expr, on Zenoh's own thread, with answer() -> (payload, attachment)
+        (None: no reply). Why on Zenoh's thread: the answer then does not wait for the caller's loop,
+        so answer() must be quick and lock-free (hand it what the loop made last, e.g. encoded bytes)."""
+
+        def handler(query: Any) -> None:
+            try:
+                got = answer()
+                if got is not None:
+                    query.reply(key_expr, got[0], attachment=got[1])
+            except Exception:
+                self._count("callback_errors")
+                log.exception("bus %s: queryable on %s failed", self.name, key_expr)
+
+        return self._declare(key_expr, handler, queryable=True)
+
+    def ask(self, key_expr: str, callback: Callable[[str, Any, bytes], None], *, timeout: float,
+            types: tuple[type, ...] | None = None) -> None:
+        """Send one get on key_expr; callback(key, message, attachment bytes) for each valid reply (on
+        Zenoh's thread; none after `timeout` s). A malformed reply is counted and dropped, as a sample is."""
+
+        def handler(reply: Any) -> None:
+            sample = reply.ok
+            if sample is None:
+                return
+            key = str(sample.key_expr)
+            msg = self._decode(key, sample.payload.to_bytes(), types, key_expr)
+            if msg is None:
+                return
+            att = sample.attachment
+            self._call(callback, key, msg, att.to_bytes() if att is not None else b"")
+
+        if self._closed:
+            raise RuntimeError("bus is closed")
+        self.session.get(key_expr, handler, timeout=timeout)
 
     # -- lifetime ------------------------------------------------------------------------------
     def close(self) -> None:
