@@ -19,6 +19,8 @@ ingress "put" checked per key expression; every identity may subscribe to swarm/
              swarm/*/collab/request/<k>.$*, swarm/*/collab/award/<k>.$* (request ids start "<k>."),
              swarm/*/collab/done/<k>.$* (its done/skipped reports: the key names the publisher)
   observer   nothing
+and one more kind of message, the status question: every fixed identity may query swarm/*/gcs/status/**
+and hear the reply; only gcs may declare the queryable there and reply (a forged status goes nowhere).
 A subject matches on user name AND certificate common name, so a stolen password alone is not enough.
 Why a directory of files: Zenoh reads certificates and the password dictionary from paths.
 """
@@ -39,6 +41,7 @@ from .config import BusConfigError
 ENDPOINT = re.compile(r"^tls/(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.\-]+):(\d{1,5})$")
 DEFAULT_SECURE_ROUTER = "tls/127.0.0.1:7447"
 FIXED = ("gcs", "operator", "observer")
+STATUS = "swarm/*/gcs/status/**"      # the run's status, published and served (groundstation.fleet.ops)
 ALL = ["put", "delete", "declare_subscriber", "query", "reply", "declare_queryable", "liveliness_token",
        "declare_liveliness_subscriber", "liveliness_query"]
 
@@ -225,9 +228,14 @@ def access_control(uavs: Iterable[int]) -> dict:
              rule("receive", ["swarm/**"], messages=("put", "delete"), flows=("egress",)),
              rule("gcs", ["swarm/*/gcs/**", "swarm/*/uav/0/**", "swarm/*/collab/request/0.$*",
                           "swarm/*/collab/award/0.$*"]),
-             rule("operator", ["swarm/*/gcs/command/**"])]
-    policies = [{"rules": ["listen", "receive"], "subjects": [*FIXED]},
-                {"rules": ["gcs"], "subjects": ["gcs"]},
+             rule("operator", ["swarm/*/gcs/command/**"]),
+             # the run's last status, served to a get (`swarm status`): anyone may ask, only gcs answers
+             rule("ask_status", [STATUS], messages=("query",), flows=("ingress",)),
+             rule("hear_status", [STATUS], messages=("reply",), flows=("egress",)),
+             rule("serve_status", [STATUS], messages=("declare_queryable", "reply"), flows=("ingress",)),
+             rule("asked_status", [STATUS], messages=("query",), flows=("egress",))]
+    policies = [{"rules": ["listen", "receive", "ask_status", "hear_status"], "subjects": [*FIXED]},
+                {"rules": ["gcs", "serve_status", "asked_status"], "subjects": ["gcs"]},
                 {"rules": ["operator"], "subjects": ["operator"]}]
     for u in uavs:
         n = f"uav-{u}"
