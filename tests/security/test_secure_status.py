@@ -67,9 +67,9 @@ def test_a_status_served_by_an_observer_reaches_nobody(secure):
         gcs.serve(status_key("sec-g"), lambda: (status("sec-g"), b"0.0"))    # declared after the forger's
         asker.ask(status_key("sec-g"), lambda _k, m, _a: got.put(m), timeout=10.0, types=(FleetStatus,))
         assert got.get(timeout=15.0).mission == "sec-g"       # the ground station's is heard
-        asker.ask(status_key("sec-f"), lambda _k, m, _a: got.put(m), timeout=2.0, types=(FleetStatus,))
+        asker.ask(status_key("sec-f"), lambda _k, m, _a: got.put(m), timeout=1.0, types=(FleetStatus,))
         with pytest.raises(queue.Empty):
-            got.get(timeout=3.0)  # the get's own timeout is 2 s: nothing after it
+            got.get(timeout=1.5)  # the get's own timeout is 1 s: nothing after it
     finally:
         asker.close()
         gcs.close()
