@@ -25,31 +25,10 @@ from swarmlink.bus.messages import GcsPlan, UavState
 from swarmlink.collab.messages import TargetDone
 from swarmlink.mavlink.gcs import Gcs
 
+from scenario_files import one_uav
 from test_agent_collab import emulator_config, start_mission
 
-SCENARIO = """
-[mission]
-name = "cli-it"
-origin = { lat = 47.397742, lon = 8.545594, alt = 488.0 }
-
-[[uav_type]]
-name = "quad"
-cruise_speed = 10.0
-max_accel = 2.5
-detect = 2.0
-handle = 2.0
-assess = 2.0
-
-[[uav]]
-id = 1
-type = "quad"
-start = [0.0, 0.0, 20.0]
-
-[[target]]
-id = 5
-position = [50.0, 0.0, 20.0]
-deadline = 100.0
-"""
+SCENARIO = one_uav("cli-it")
 
 VEHICLE_AGENT = ["-m", "vehicle_agent"]
 SWARM_AGENT = ["-m", "groundstation", "agent"]

@@ -19,42 +19,14 @@ from swarmlink.mavlink.carriers import mission_identity
 from swarmlink.mavlink.gcs import Gcs
 from swarmlink.mavlink.items import MissionItem as Item, mavlink as M
 
+from scenario_files import ORIGIN, toml
+
 mavsdk = pytest.importorskip("mavsdk")
 pytestmark = pytest.mark.external
 
-ORIGIN = (47.397742, 8.545594, 488.0)
-
-
-SCENARIO = """
-[mission]
-name = "mavsdk-it"
-origin = { lat = 47.397742, lon = 8.545594, alt = 488.0 }
-end = "return"
-
-[[uav_type]]
-name = "px4quad"
-autopilot = "px4"
-cruise_speed = 8.0
-max_accel = 2.5
-detect = 1.0
-handle = 0.5
-assess = 0.5
-
-[[uav]]
-id = 7
-type = "px4quad"
-start = [0.0, 0.0, 10.0]
-
-[[target]]
-id = 3
-position = [40.0, 0.0, 10.0]
-deadline = 60.0
-
-[[target]]
-id = 4
-position = [40.0, 30.0, 12.345]
-deadline = 90.0
-"""
+SCENARIO = toml("mavsdk-it", uavs={7: (0, 0, 10)}, targets={3: ((40, 0, 10), 60.0), 4: ((40, 30, 12.345), 90.0)},
+                autopilots={7: "px4"}, type_name="px4quad",
+                quad={"cruise_speed": 8.0, "detect": 1.0, "handle": 0.5, "assess": 0.5}, end="return")
 SCN = sc.loads(SCENARIO, "mavsdk-it.toml")
 RUNTIME_ITEMS, SIDECARS = fleet_missions(SCN, plan(SCN, solver="sa", seed=1, max_iter=500), autopilots_of(SCN))
 

@@ -12,8 +12,6 @@
 from __future__ import annotations
 
 import json
-import sys
-from pathlib import Path
 
 import pytest
 
@@ -28,8 +26,8 @@ from swarmlink.mavlink.carriers import script
 from swarmlink.mavlink.items import mavlink as M
 from vehicle_agent.agent import VehicleAgent
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "fixtures"))
-from ardupilot_relay import ArduPilotRelay  # noqa: E402
+from ardupilot_relay import ArduPilotRelay
+from scenario_files import toml
 
 SPEED = 8.0
 
@@ -37,53 +35,10 @@ SPEED = 8.0
 def scenario_text(autopilot_1: str = "ardupilot", autopilot_2: str = "ardupilot") -> str:
     """UAV 1 is held 40 s on its way to target 1: it cannot make target 2's deadline and asks for help;
     UAV 2, done with target 3 early, has the slack. Each UAV has a type of its own, so its autopilot."""
-    types = "\n\n".join(f"""[[uav_type]]
-name = "quad{k}"
-autopilot = "{ap}"
-cruise_speed = 10.0
-max_accel = 2.5
-detect = 3.0
-handle = 4.0
-assess = 3.0""" for k, ap in ((1, autopilot_1), (2, autopilot_2)))
-    return f"""[mission]
-name = "ap-it"
-origin = {{ lat = 47.397742, lon = 8.545594, alt = 488.0 }}
-end = "loiter"
-handover_time = 2.0
-
-{types}
-
-[[uav]]
-id = 1
-type = "quad1"
-start = [0.0, 0.0, 30.0]
-
-[[uav]]
-id = 2
-type = "quad2"
-start = [0.0, 100.0, 30.0]
-
-[[target]]
-id = 1
-position = [60.0, 0.0, 30.0]
-deadline = 75.0
-
-[[target]]
-id = 2
-position = [120.0, 0.0, 30.0]
-deadline = 70.0
-
-[[target]]
-id = 3
-position = [60.0, 100.0, 30.0]
-deadline = 75.0
-
-[[disturbance]]
-uav = 1
-at = 3.0
-kind = "hold"
-duration = 40.0
-"""
+    return toml("ap-it", uavs={1: (0, 0, 30), 2: (0, 100, 30)},
+                targets={1: ((60, 0, 30), 75.0), 2: ((120, 0, 30), 70.0), 3: ((60, 100, 30), 75.0)},
+                disturbances=[{"uav": 1, "at": 3.0, "kind": "hold", "duration": 40.0}],
+                autopilots={1: autopilot_1, 2: autopilot_2}, end="loiter", handover_time=2.0)
 
 
 def assert_flown(r: dict) -> None:

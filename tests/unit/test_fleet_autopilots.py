@@ -17,51 +17,13 @@ from swarmlink.mavlink.carriers import mission_identity, script
 from swarmlink.mavlink.items import mavlink as M
 from swarmlink.mavlink.slackmeta import decode, flavor_for
 
-ORIGIN = (47.397742, 8.545594, 488.0)
+from scenario_files import ORIGIN, toml
 
 
 def text(ap1: str | None = None, ap2: str | None = "px4", assess: float = 3.5) -> str:
-    line = lambda ap: "" if ap is None else f'autopilot = "{ap}"\n'    # noqa: E731
-    return f"""[mission]
-name = "ap-unit"
-origin = {{ lat = {ORIGIN[0]}, lon = {ORIGIN[1]}, alt = {ORIGIN[2]} }}
-
-[[uav_type]]
-name = "a"
-{line(ap1)}cruise_speed = 10.0
-max_accel = 2.5
-detect = 2.0
-handle = 3.0
-assess = {assess}
-
-[[uav_type]]
-name = "b"
-{line(ap2)}cruise_speed = 10.0
-max_accel = 2.5
-detect = 2.0
-handle = 3.0
-assess = {assess}
-
-[[uav]]
-id = 1
-type = "a"
-start = [0.0, 0.0, 20.0]
-
-[[uav]]
-id = 2
-type = "b"
-start = [0.0, 50.0, 20.0]
-
-[[target]]
-id = 7
-position = [40.0, 0.0, 20.0]
-deadline = 100.0
-
-[[target]]
-id = 8
-position = [40.0, 50.0, 20.0]
-deadline = 100.0
-"""
+    return toml("ap-unit", uavs={1: (0, 0, 20), 2: (0, 50, 20)},
+                targets={7: ((40, 0, 20), 100.0), 8: ((40, 50, 20), 100.0)},
+                autopilots={1: ap1, 2: ap2}, quad={"detect": 2.0, "handle": 3.0, "assess": assess})
 
 
 @dataclass(frozen=True)

@@ -16,52 +16,14 @@ from swarmlink.mavlink.autopilots import by_name, readback_difference
 from swarmlink.mavlink.items import mavlink as M
 from swarmlink.mavlink.slackmeta import decode, flavor_for, kept_work
 
-ORIGIN = "{ lat = 47.397742, lon = 8.545594, alt = 488.0 }"
-
+from scenario_files import toml
 
 def scenario(ready: float = 0.0):
     # work 2.4 + 3.3 + 1.1 = 6.8 s: ArduCopter holds 7 s (rounded up: never cut short), PX4 6.8 s
-    types = "".join(f"""
-[[uav_type]]
-name = "{n}"
-autopilot = "{n}"
-cruise_speed = 10.0
-max_accel = 2.5
-detect = 2.4
-handle = 3.3
-assess = 1.1
-""" for n in ("ardupilot", "px4"))
-    return loads(f"""[mission]
-name = "flown-unit"
-origin = {ORIGIN}
-{types}
-[[uav]]
-id = 1
-type = "ardupilot"
-start = [0.0, 0.0, 30.0]
-[[uav]]
-id = 2
-type = "px4"
-start = [400.0, 0.0, 30.0]
-[[target]]
-id = 1
-position = [40.0, 30.0, 30.0]
-deadline = 400.0
-ready = {ready}
-[[target]]
-id = 2
-position = [360.0, 30.0, 30.0]
-deadline = 400.0
-ready = {ready}
-[[target]]
-id = 3
-position = [60.0, 90.0, 30.0]
-deadline = 400.0
-[[target]]
-id = 4
-position = [340.0, 90.0, 30.0]
-deadline = 400.0
-""")
+    return loads(toml("flown-unit", uavs={1: (0, 0, 30), 2: (400, 0, 30)},
+                      targets={1: ((40, 30, 30), 400.0, {"ready": ready}), 2: ((360, 30, 30), 400.0, {"ready": ready}),
+                               3: ((60, 90, 30), 400.0), 4: ((340, 90, 30), 400.0)},
+                      autopilots={1: "ardupilot", 2: "px4"}, quad={"detect": 2.4, "handle": 3.3, "assess": 1.1}))
 
 
 def target_waypoints(items, schedule):

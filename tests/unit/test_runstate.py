@@ -16,29 +16,9 @@ from groundstation.fleet.state import MissionClock, RunState, RunStatus, Targets
 from groundstation.scenario import dumps, loads
 from swarmlink.mavlink.slackmeta import MissionSchedule, MissionVisit, TargetMeta
 
-SCENARIO = """
-[mission]
-name = "rs-unit"
-origin = { lat = 47.397742, lon = 8.545594, alt = 488.0 }
+from scenario_files import one_uav
 
-[[uav_type]]
-name = "quad"
-cruise_speed = 10.0
-max_accel = 2.5
-detect = 2.0
-handle = 2.0
-assess = 2.0
-
-[[uav]]
-id = 1
-type = "quad"
-start = [0.0, 0.0, 20.0]
-
-[[target]]
-id = 5
-position = [50.0, 0.0, 20.0]
-deadline = 100.0
-"""
+SCENARIO = one_uav("rs-unit")
 
 
 @pytest.fixture
