@@ -11,16 +11,10 @@ import pytest
 
 from groundstation import missionfile
 from vehicle_shell import VehicleShell
+from waiting import wait_until
 
 pytestmark = pytest.mark.external
 MAVPROXY = shutil.which("mavproxy.py") or str(Path(sys.executable).with_name("mavproxy.py"))
-
-
-def _wait(cond, timeout):
-    end = time.monotonic() + timeout
-    while not cond() and time.monotonic() < end:
-        time.sleep(0.05)
-    return cond()
 
 
 @pytest.mark.skipif(not Path(MAVPROXY).exists(), reason="MAVProxy not installed")
@@ -43,11 +37,12 @@ def test_mavproxy_wp_load_list_save(tmp_path):
         proc.stdin.flush()
     out = ""
     try:
-        assert _wait(lambda: shell.link.peer(255, 0) or shell.link.peer(255, 190) or
-                     any(p.sysid == 255 for p in shell.link.peers()), 20), "MAVProxy never talked"
+        assert wait_until(lambda: shell.link.peer(255, 0) or shell.link.peer(255, 190) or
+                          any(p.sysid == 255 for p in shell.link.peers()), 20, poll=0.05), "MAVProxy never talked"
         time.sleep(1.0)   # let it see our heartbeat and settle
         say("wp load m.txt")
-        assert _wait(lambda: len(shell.mission.items()) == len(expected), 20), "wp load did not reach the vehicle"
+        assert wait_until(lambda: len(shell.mission.items()) == len(expected), 20, poll=0.05), \
+            "wp load did not reach the vehicle"
         stored = shell.mission.items()
         assert [(i.command, i.frame, i.z) for i in stored] == [(i.command, i.frame, i.z) for i in expected]
         # MAVProxy truncates degrees * 1e7 instead of rounding: allow one unit (1 cm)
@@ -55,8 +50,8 @@ def test_mavproxy_wp_load_list_save(tmp_path):
         say("wp list")
         time.sleep(1.0)
         say("wp save out.txt")
-        assert _wait(lambda: (tmp_path / "out.txt").exists() and
-                     len((tmp_path / "out.txt").read_text().splitlines()) == len(expected) + 1, 20)
+        assert wait_until(lambda: (tmp_path / "out.txt").exists() and
+                          len((tmp_path / "out.txt").read_text().splitlines()) == len(expected) + 1, 20, poll=0.05)
         saved = missionfile.read(tmp_path / "out.txt").mission
         assert [(i.command, i.frame) for i in saved] == [(i.command, i.frame) for i in expected]
         assert all(abs(a.x - b.x) <= 1 and abs(a.y - b.y) <= 1 for a, b in zip(saved, expected))

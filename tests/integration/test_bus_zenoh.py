@@ -7,17 +7,9 @@ from swarmlink.bus import keys as K
 from swarmlink.bus import messages as M
 from swarmlink.bus import Bus, Loss
 from swarmlink.bus.config import BusConfig, BusConfigError, check_endpoint, free_port, open_hub
+from waiting import wait_until
 
 TIMEOUT = 15.0   # safety net only: loopback delivery takes well under a millisecond
-
-
-def wait_until(pred, timeout=TIMEOUT):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if pred():
-            return True
-        time.sleep(0.01)
-    return pred()
 
 
 def state(uav=1, seq=0):

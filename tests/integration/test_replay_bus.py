@@ -13,13 +13,7 @@ from swarmlink.record.reader import read
 from swarmlink.record.republish import republish
 from record_synth import SynthSpec, synth_run
 from swarmlink.record.recorder import Recorder
-
-
-def wait_until(pred, timeout=15.0):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end and not pred():
-        time.sleep(0.01)
-    return pred()
+from waiting import wait_until
 
 
 def test_hub_tap_records_every_sample_even_with_loss_injected(tmp_path):

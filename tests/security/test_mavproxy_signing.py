@@ -14,6 +14,7 @@ import pytest
 from emulator import Emulator, EmulatorConfig, RealClock, VehicleSpec
 from swarmlink.geo import enu_to_geodetic
 from swarmlink.mavlink.signing import passphrase_key
+from waiting import wait_until
 
 pytestmark = pytest.mark.external
 ORIGIN = (47.397742, 8.545594, 488.0)
@@ -28,15 +29,6 @@ def _wpl(path: Path) -> None:
         rows.append("\t".join(str(x) for x in (seq, int(seq == 0), 0 if seq == 0 else 3, cmd, 0, 0, 0, 0,
                                                 f"{lat:.8f}", f"{lon:.8f}", f"{u:.2f}", 1)))
     path.write_text("\n".join(rows) + "\n")
-
-
-def _wait(pred, timeout: float) -> bool:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if pred():
-            return True
-        time.sleep(0.2)
-    return pred()
 
 
 @pytest.mark.skipif(not Path(MAVPROXY).exists(), reason="MAVProxy not installed")
@@ -57,7 +49,8 @@ def test_mavproxy_signing_setup_passphrase(tmp_path):
         proc.stdin.flush()
 
     try:
-        assert _wait(lambda: emu.call(lambda e: e.guards[0].rejected) > 0, 20), "MAVProxy never talked"
+        assert wait_until(lambda: emu.call(lambda e: e.guards[0].rejected) > 0, 20, poll=0.2), \
+            "MAVProxy never talked"
         time.sleep(1.0)
         mode0 = emu.state(1)["mode"]
         say("mode GUIDED")                              # unsigned: refused
@@ -66,9 +59,10 @@ def test_mavproxy_signing_setup_passphrase(tmp_path):
         say(f"signing setup {PASSPHRASE}")             # sends SETUP_SIGNING (unsigned: refused) and signs
         time.sleep(1.0)
         say("mode GUIDED")
-        assert _wait(lambda: emu.state(1)["mode"] == "GUIDED", 15), "signed MAVProxy was not obeyed"
+        assert wait_until(lambda: emu.state(1)["mode"] == "GUIDED", 15, poll=0.2), "signed MAVProxy was not obeyed"
         say("wp load m.txt")
-        assert _wait(lambda: emu.state(1)["mission_count"] == 4, 20), "signed wp load did not complete"
+        assert wait_until(lambda: emu.state(1)["mission_count"] == 4, 20, poll=0.2), \
+            "signed wp load did not complete"
         say("exit")
     finally:
         try:

@@ -13,15 +13,7 @@ from swarmlink.bus import Bus
 from swarmlink.bus.config import open_hub
 from swarmlink.bus.messages import GcsPlan, UavState
 from vehicle_agent.pool import AgentPool, SharedInboxes
-
-TIMEOUT = 15.0          # safety net only: loopback delivery takes well under a millisecond
-
-
-def wait_until(pred, timeout=TIMEOUT):
-    end = time.monotonic() + timeout
-    while not pred() and time.monotonic() < end:
-        time.sleep(0.01)
-    return pred()
+from waiting import wait_until
 
 
 def drain(q):
@@ -166,7 +158,6 @@ def test_puts_on_the_shared_session_reach_its_inboxes_in_the_senders_thread_once
     shared.close()
 
 
-
 class ChatAgent(FakeAgent):
     """Answers every message in its inbox with one to `peer`, and records how the pool stepped it."""
 
@@ -213,7 +204,6 @@ def test_pool_steps_again_an_agent_its_mail_reached_after_its_step_and_flushes_w
         for x in (a, b):
             x.bus.close()
         shared.close()
-
 
 
 class _HookedSocket:

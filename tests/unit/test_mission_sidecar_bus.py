@@ -3,7 +3,6 @@
 sidecar key gets back a Sidecar equal to the one sent, bound to the same mission."""
 from __future__ import annotations
 
-import time
 
 import pytest
 
@@ -15,16 +14,9 @@ from swarmlink.mavlink.autopilots import PX4Multicopter
 from swarmlink.mavlink.carriers import Sidecar, mission_identity
 from swarmlink.mavlink.slackmeta import PX4_SIDECAR, MissionSchedule, MissionVisit, TargetMeta, encode_with_sidecar
 from vehicle_agent.outbox import RESEND_EVERY, Outbox
+from waiting import wait_until
 
 ORIGIN = (47.397742, 8.545594, 488.0)
-TIMEOUT = 15.0          # safety net only: loopback delivery takes well under a millisecond
-
-
-def wait_until(pred, timeout=TIMEOUT):
-    end = time.monotonic() + timeout
-    while not pred() and time.monotonic() < end:
-        time.sleep(0.01)
-    return pred()
 
 
 def px4_mission():
