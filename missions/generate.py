@@ -30,23 +30,29 @@ TYPES = {
 
 
 def greedy_finish_times(uavs: list[Uav], targets: list[tuple[int, tuple]], types: dict) -> dict[int, float]:
-    """Earliest-finish greedy: the reference schedule the deadlines are stretched from."""
+    """Earliest-finish greedy: the reference schedule the deadlines are stretched from. Each step takes
+    the (target, UAV) pair that finishes first (ties: the earlier target, then the earlier UAV). Only
+    the UAV that moved, and any whose best pair was the target just taken, need a new best pair, so a
+    step costs one UAV's scan, not the whole fleet's (stress.toml: 1000 targets, 50 UAVs)."""
     pos = {u.id: u.start for u in uavs}
     clock = {u.id: 0.0 for u in uavs}
+    order = {tid: k for k, (tid, _) in enumerate(targets)}
+    todo = dict(targets)
     finish: dict[int, float] = {}
-    todo = list(targets)
+
+    def best_of(k: int, u: Uav) -> tuple:          # (end, target order, UAV order, target id)
+        t = types[u.type]
+        return min(((clock[u.id] + math.dist(pos[u.id], p) / t.cruise_speed + t.work_time, order[tid], k, tid)
+                    for tid, p in todo.items()), default=None)
+    best = {k: best_of(k, u) for k, u in enumerate(uavs)}
     while todo:
-        best = None
-        for tid, p in todo:
-            for u in uavs:
-                t = types[u.type]
-                end = clock[u.id] + math.dist(pos[u.id], p) / t.cruise_speed + t.work_time
-                if best is None or end < best[0]:
-                    best = (end, tid, p, u.id)
-        end, tid, p, uid = best
+        end, _, k, tid = min(b for b in best.values() if b is not None)
         finish[tid] = end
-        clock[uid], pos[uid] = end, p
-        todo.remove((tid, p))
+        uid = uavs[k].id
+        clock[uid], pos[uid] = end, todo.pop(tid)
+        for j, u in enumerate(uavs):
+            if j == k or (best[j] is not None and best[j][3] == tid):
+                best[j] = best_of(j, u)
     return finish
 
 

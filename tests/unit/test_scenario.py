@@ -197,10 +197,12 @@ def test_cli_bad_scenario_exits_2_without_traceback(tmp_path):
     assert "bad.toml: [[uav]] #2 key 'type': unknown UAV type 'slow'" in r.stderr
 
 
-def test_cli_help_lists_every_subcommand():
-    r = run_swarm("--help")
+def test_cli_help_lists_every_subcommand(capsys):
+    r = run_swarm("--help")                      # the installed entry point, as a user starts it
     assert r.returncode == 0
+    from groundstation.cli import main
     for name in ("plan", "emulate", "run", "demo", "replay", "mission", "conformance", "status"):
         assert name in r.stdout
-        sub = run_swarm(name, "--help")
-        assert sub.returncode == 0 and "usage: swarm" in sub.stdout
+        with pytest.raises(SystemExit) as end:   # the same parser in this process: no start-up per subcommand
+            main([name, "--help"])
+        assert end.value.code == 0 and "usage: swarm" in capsys.readouterr().out
