@@ -1,23 +1,18 @@
 """MAVProxy (unmodified, driven through its stdin) against our MissionServer: `wp load`, `wp list`,
 `wp save` - the WPL file it writes back matches what it loaded, and our own writer's format."""
-import os
-import shutil
-import subprocess
-import sys
 import time
-from pathlib import Path
 
 import pytest
 
 from groundstation import missionfile
+from mavproxy import MavProxy, needs_mavproxy
 from vehicle_shell import VehicleShell
 from waiting import wait_until
 
 pytestmark = pytest.mark.external
-MAVPROXY = shutil.which("mavproxy.py") or str(Path(sys.executable).with_name("mavproxy.py"))
 
 
-@pytest.mark.skipif(not Path(MAVPROXY).exists(), reason="MAVProxy not installed")
+@needs_mavproxy
 def test_mavproxy_wp_load_list_save(tmp_path):
     rows = ["QGC WPL 110", "0\t1\t0\t16\t0\t0\t0\t0\t47.397742\t8.545594\t488.0\t1",
             "1\t0\t3\t22\t0\t0\t0\t0\t0\t0\t10.0\t1"]
@@ -26,16 +21,8 @@ def test_mavproxy_wp_load_list_save(tmp_path):
     (tmp_path / "m.txt").write_text("\n".join(rows) + "\n")
     expected = missionfile.read(tmp_path / "m.txt").mission
     shell = VehicleShell(heartbeat_interval=0.2).start()
-    proc = subprocess.Popen(
-        [sys.executable, MAVPROXY, f"--master=udpout:127.0.0.1:{shell.port}",
-         "--default-modules=wp,param,cmdlong,misc", f"--state-basedir={tmp_path}", "--nowait"],
-        stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=tmp_path,
-        env={**os.environ, "MAVLINK20": "1"})
-
-    def say(cmd):
-        proc.stdin.write(cmd + "\n")
-        proc.stdin.flush()
-    out = ""
+    mp = MavProxy(f"udpout:127.0.0.1:{shell.port}", "wp,param,cmdlong,misc", tmp_path, exit_timeout=5)
+    say = mp.say
     try:
         assert wait_until(lambda: shell.link.peer(255, 0) or shell.link.peer(255, 190) or
                           any(p.sysid == 255 for p in shell.link.peers()), 20, poll=0.05), "MAVProxy never talked"
@@ -56,14 +43,6 @@ def test_mavproxy_wp_load_list_save(tmp_path):
         assert [(i.command, i.frame) for i in saved] == [(i.command, i.frame) for i in expected]
         assert all(abs(a.x - b.x) <= 1 and abs(a.y - b.y) <= 1 for a, b in zip(saved, expected))
     finally:
-        try:
-            say("exit")
-        except (BrokenPipeError, ValueError):
-            pass
-        try:
-            out, _ = proc.communicate(timeout=5)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            out, _ = proc.communicate()
+        out = mp.close()
         shell.stop()
     assert "Got MISSION_ACK: TYPE_MISSION: ACCEPTED" in out, out[-2000:]

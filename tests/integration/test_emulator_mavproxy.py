@@ -3,10 +3,6 @@ emulated ArduCopter (stock parameters) and starts it the way ArduCopter needs: G
 AUTO. The mission carries slack metadata as DO_SEND_SCRIPT_MESSAGE items, which ArduPilot keeps."""
 from __future__ import annotations
 
-import os
-import shutil
-import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -14,10 +10,11 @@ import pytest
 
 from emulator import Emulator, EmulatorConfig, RealClock, VehicleSpec
 from swarmlink.geo import enu_to_geodetic
+from mavproxy import MavProxy, needs_mavproxy
+from waiting import wait_until
 
 pytestmark = pytest.mark.external
 ORIGIN = (47.397742, 8.545594, 488.0)
-MAVPROXY = shutil.which("mavproxy.py") or str(Path(sys.executable).with_name("mavproxy.py"))
 
 
 def _wpl(path: Path) -> None:
@@ -36,21 +33,16 @@ def _wpl(path: Path) -> None:
     path.write_text("\n".join(rows) + "\n")
 
 
-@pytest.mark.skipif(not Path(MAVPROXY).exists(), reason="MAVProxy not installed")
+@needs_mavproxy
 def test_mavproxy_wp_load_auto_arm_flies(tmp_path):
     _wpl(tmp_path / "m.txt")
     cfg = EmulatorConfig(vehicles=(VehicleSpec(sysid=1, family="ardupilot"),), origin=ORIGIN, base_ports=(0,))
     emu = Emulator(cfg, clock=RealClock(speed=10.0)).start()
     host, port = emu.address(1)
-    proc = subprocess.Popen(
-        [sys.executable, MAVPROXY, f"--master=udpout:{host}:{port}", "--default-modules=wp,param,cmdlong,misc,mode,arm",
-         f"--state-basedir={tmp_path}", "--nowait"],
-        stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=tmp_path,
-        env={**os.environ, "MAVLINK20": "1"})
+    mp = MavProxy(f"udpout:{host}:{port}", "wp,param,cmdlong,misc,mode,arm", tmp_path)
     try:
         def say(cmd, pause=0.0):
-            proc.stdin.write(cmd + "\n")
-            proc.stdin.flush()
+            mp.say(cmd)
             time.sleep(pause)
 
         deadline = time.monotonic() + 20
@@ -62,18 +54,12 @@ def test_mavproxy_wp_load_auto_arm_flies(tmp_path):
         while emu.state(1)["mission_count"] < 6 and time.monotonic() < deadline:
             time.sleep(0.2)
         assert emu.state(1)["mission_count"] == 6, "wp load did not reach the vehicle"
-        def until(pred, limit):
-            end = time.monotonic() + limit
-            while not pred() and time.monotonic() < end:
-                time.sleep(0.2)
-            return pred()
-
         say("mode GUIDED")                  # stock AUTO_OPTIONS 0: no arming in AUTO
-        assert until(lambda: emu.state(1)["mode"] == "GUIDED", 10), "mode GUIDED refused"
+        assert wait_until(lambda: emu.state(1)["mode"] == "GUIDED", 10, poll=0.2), "mode GUIDED refused"
         say("arm throttle")
-        assert until(lambda: emu.state(1)["armed"], 10), "arming refused"
+        assert wait_until(lambda: emu.state(1)["armed"], 10, poll=0.2), "arming refused"
         say("takeoff 10")
-        assert until(lambda: emu.state(1)["position"][2] > 9.0, 30), "take-off refused"
+        assert wait_until(lambda: emu.state(1)["position"][2] > 9.0, 30, poll=0.2), "take-off refused"
         say("mode AUTO")
         deadline = time.monotonic() + 40
         while time.monotonic() < deadline:
@@ -82,13 +68,8 @@ def test_mavproxy_wp_load_auto_arm_flies(tmp_path):
                 break
             time.sleep(0.3)
         say("wp list", 1.5)
-        say("exit", 0.5)
     finally:
-        try:
-            out, _ = proc.communicate(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            out, _ = proc.communicate()
+        out = mp.close()
         emu.stop()
     st = emu.state(1)
     assert emu.error is None

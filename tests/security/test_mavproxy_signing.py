@@ -2,10 +2,6 @@
 before `signing setup PASSPHRASE`, obeyed after it (mode change and a `wp load` mission upload)."""
 from __future__ import annotations
 
-import os
-import shutil
-import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -14,11 +10,11 @@ import pytest
 from emulator import Emulator, EmulatorConfig, RealClock, VehicleSpec
 from swarmlink.geo import enu_to_geodetic
 from swarmlink.mavlink.signing import passphrase_key
+from mavproxy import MavProxy, needs_mavproxy
 from waiting import wait_until
 
 pytestmark = pytest.mark.external
 ORIGIN = (47.397742, 8.545594, 488.0)
-MAVPROXY = shutil.which("mavproxy.py") or str(Path(sys.executable).with_name("mavproxy.py"))
 PASSPHRASE = "swarm-secret-42"
 
 
@@ -31,23 +27,16 @@ def _wpl(path: Path) -> None:
     path.write_text("\n".join(rows) + "\n")
 
 
-@pytest.mark.skipif(not Path(MAVPROXY).exists(), reason="MAVProxy not installed")
+@needs_mavproxy
 def test_mavproxy_signing_setup_passphrase(tmp_path):
     _wpl(tmp_path / "m.txt")
     cfg = EmulatorConfig(vehicles=(VehicleSpec(sysid=1),), origin=ORIGIN, base_ports=(0,),
                          signing_key=passphrase_key(PASSPHRASE))
     emu = Emulator(cfg, clock=RealClock(speed=1.0)).start()
     host, port = emu.address(1)
-    proc = subprocess.Popen(
-        [sys.executable, MAVPROXY, f"--master=udpout:{host}:{port}",
-         "--default-modules=wp,param,cmdlong,misc,mode,signing", f"--state-basedir={tmp_path}", "--nowait"],
-        stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=tmp_path,
-        env={**os.environ, "MAVLINK20": "1", "HOME": str(tmp_path)})
-
-    def say(cmd: str) -> None:
-        proc.stdin.write(cmd + "\n")
-        proc.stdin.flush()
-
+    mp = MavProxy(f"udpout:{host}:{port}", "wp,param,cmdlong,misc,mode,signing", tmp_path,
+                  env={"HOME": str(tmp_path)})
+    say = mp.say
     try:
         assert wait_until(lambda: emu.call(lambda e: e.guards[0].rejected) > 0, 20, poll=0.2), \
             "MAVProxy never talked"
@@ -63,13 +52,8 @@ def test_mavproxy_signing_setup_passphrase(tmp_path):
         say("wp load m.txt")
         assert wait_until(lambda: emu.state(1)["mission_count"] == 4, 20, poll=0.2), \
             "signed wp load did not complete"
-        say("exit")
     finally:
-        try:
-            out, _ = proc.communicate(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            out, _ = proc.communicate()
+        out = mp.close()
         emu.stop()
     assert emu.error is None
     assert "Setup signing key" in out, out[-2000:]
