@@ -175,10 +175,17 @@ def test_without_collaboration_a_target_is_late(runs):
 
 
 def test_collaboration_with_20_percent_bus_loss(runs):
+    # Who flies target 2 in the end is not the point here: with offers lost, and a slow machine's
+    # delays worth seconds of mission at x15, UAV 1 may hand it over and get it back (seen: UAV 3,
+    # awarded 3 s after it quoted a finish at 68.7, predicted 83.7 once it had inserted it), then fly
+    # it itself, before target 1, and still in time. The point: every deadline kept, by way of a
+    # handover, where without collaboration target 2 is late.
     r = fly(collab=True, bus_loss=0.2)
     assert sorted(r["done"]) == [1, 2, 3, 4], r
     assert r["late"] == [], r
-    assert r["holder"][2] != 1 and r["done"][2].time > 40.0
+    handed = [m for m in r["transitions"] if m.uav == 1 and m.event == "handed_over" and m.target == 2]
+    assert r["granted"] >= 1 and handed, r
+    assert r["done"][2].time > 40.0                             # flown after UAV 1's hold (from about 12 s)
 
 
 def test_helper_agent_restart_after_handover(runs):
