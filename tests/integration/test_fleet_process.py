@@ -6,6 +6,7 @@ from __future__ import annotations
 from groundstation import scenario as sc
 from groundstation.fleet.run import RunInfo, RunOptions, fly
 from test_run_lost import SCENARIO, _events
+from waiting import wait_until
 
 
 def test_child_processes_run_completes_a_lost_vehicles_targets(tmp_path, monkeypatch, caplog):
@@ -23,8 +24,15 @@ def test_child_processes_run_completes_a_lost_vehicles_targets(tmp_path, monkeyp
     s = sc.loads(SCENARIO, "lost.toml")
     info = RunInfo()
     mcap = str(tmp_path / "lost.mcap")
+
+    def linked(f):
+        # The run does not wait for the agents (they matter from the plan on), but UAV 1 fails 6 s into
+        # the mission, 0.3 wall s at x20: its agent must have heard its autopilot before the run connects,
+        # however long the child takes to start, for its link to be in the recording.
+        up = wait_until(lambda: all(f"agent {u}: autopilot link up" in caplog.text for u in (1, 2, 3)), 60.0)
+        assert up, caplog.text
     r = fly(s, RunOptions(speed=20, record=mcap, live_file=False, plan_iterations=5000, emulator="process",
-                          agent_mode="process"), info=info)
+                          agent_mode="process"), info=info, on_fleet=linked)
     ((emu, agents),) = started
     assert type(emu).__name__ == "EmulatorProcess" and emu.proc is None and emu.error is None   # reaped
     assert type(agents).__name__ == "AgentProcess" and agents.proc is None and agents.error is None

@@ -4,10 +4,9 @@ mission clock advancing and no vehicle declared lost; then it ends and its answe
 Whole run on the emulator at x20 with real agents, Zenoh and MCAP."""
 from __future__ import annotations
 
-from gated_replan import GATE_ENV, gated_solve
+from gated_replan import GATE_ENV, warmed
 from groundstation import scenario as sc
 from groundstation.fleet.messages import FleetStatus, status_key
-from groundstation.fleet.replanner import Replanner
 from groundstation.fleet.run import RunInfo, RunOptions, fly
 from scenario_files import toml
 from swarmlink.bus import Bus
@@ -27,7 +26,7 @@ def test_status_and_links_are_served_while_a_whole_replan_runs(tmp_path, monkeyp
     seen = {"asked": False, "busy": 0, "heard_busy": 0, "t_busy": [], "lost_busy": 0, "bus": None, "sub": None}
 
     def on_fleet(f):
-        f.placer.use(Replanner(solver=gated_solve))
+        f.placer.use(warmed(s, info.plan))     # its worker up before the run connects
         bus = Bus.open(BusConfig.client(info.endpoint), name="status-watch")
         seen["bus"] = bus
         seen["sub"] = bus.subscribe(status_key(s.mission.name), on_bus, types=(FleetStatus,))
