@@ -11,6 +11,7 @@ from groundstation.fleet.replan import Placement, Updates
 from groundstation.fleet.state import Targets, Vehicle, Vehicles
 from groundstation.fleet.track import Tracker
 from swarmlink.collab.messages import Claims, HelpAck, HelpAward, HelpOffer, HelpRequest, TargetDone
+from runlog import RunLog
 
 
 class FakeBus:
@@ -31,17 +32,6 @@ class Clock:
 
     def now(self):
         return self.t
-
-
-class Log:
-    def __init__(self):
-        self.events, self.said = [], []
-
-    def event(self, kind, **f):
-        self.events.append((kind, f))
-
-    def say(self, text, level="info"):
-        self.said.append(text)
 
 
 class ScriptedPlacer:
@@ -77,7 +67,7 @@ class Fleet:
         self.targets = Targets({1: 100.0}, {1: (0.0, 0.0, 30.0)}, next_id=2)
         self.vehicles = Vehicles({u: Vehicle(u, None, Tracker(u, None, (1.0, 1.0, 1.0), self.targets.deadlines))
                                   for u in (1, 2)})
-        self.clock, self.log, self.w = Clock(), Log(), 0.0
+        self.clock, self.log, self.w = Clock(), RunLog(), 0.0
         self.missions = MissionOps(self.vehicles, None, (0.0, 0.0, 0.0), self.log, self.clock, self.wall)
         self.placer = ScriptedPlacer(finish, late)
         self.bus = FakeBus() if bus else None

@@ -19,6 +19,7 @@ from groundstation.fleet.state import MissionClock, Targets, Vehicle, Vehicles
 from groundstation.fleet.track import Tracker
 from swarmlink.collab.messages import Claims
 from swarmlink.mavlink.slackmeta import ARDUPILOT, MissionSchedule, MissionVisit, TargetMeta, decode, encode
+from runlog import RunLog
 
 ORIGIN = (47.397742, 8.545594, 488.0)
 
@@ -42,17 +43,6 @@ class Placer:
         return {"placed": {t.target: (1, 50.0, False) for t in targets}, "unplaced": [], "how": "insertion"}
 
 
-class Log:
-    def __init__(self):
-        self.said = []
-
-    def event(self, kind, **f):
-        pass
-
-    def say(self, text, level="info"):
-        self.said.append(text)
-
-
 class Run:
     def __init__(self):
         self.w = 0.0
@@ -68,7 +58,7 @@ class Run:
                                   for u in (1, 2)})
         self.clock = MissionClock(self.vehicles)
         self.clock.start_sim = 0.0                          # flying
-        self.log, self.placer, self.claims = Log(), Placer(), {}
+        self.log, self.placer, self.claims = RunLog(), Placer(), {}
         self.missions = MissionOps(self.vehicles, None, ORIGIN, self.log, self.clock, self.wall)
         self.custody = Custody(self.vehicles, self.targets, self.missions, self.placer, self.log, self.clock,
                                self.claims, self.wall)

@@ -16,6 +16,7 @@ from groundstation.fleet.options import FleetOptions
 from groundstation.fleet.state import MissionClock, Targets, Vehicle, Vehicles
 from groundstation.fleet.track import Tracker
 from swarmlink.mavlink.items import mavlink as M
+from runlog import RunLog
 
 ORIGIN = (47.397742, 8.545594, 488.0)
 SPEED = 20.0
@@ -27,17 +28,6 @@ class Clock:
 
     def __call__(self):
         return self.t
-
-
-class Log:
-    def __init__(self):
-        self.events = []
-
-    def event(self, kind, **f):
-        self.events.append((kind, f))
-
-    def say(self, text, level="info"):
-        pass
 
 
 class Sim:
@@ -54,7 +44,7 @@ class Sim:
         self.targets = Targets({}, {})
         self.vehicles = Vehicles({u: Vehicle(u, links[u], Tracker(u, None, (1.0, 1.0, 1.0), {})) for u in links})
         self.clock = MissionClock(self.vehicles)
-        self.log = Log()
+        self.log = RunLog()
         self.watch = LinkWatch(self.vehicles, self.targets, self.clock, self.log, None,
                                FleetOptions(speed=SPEED, lost_after=3.0), self.wall)
         self.boot = {1: 10.0, 2: 10.0}                 # each vehicle's sim clock, s
