@@ -18,26 +18,10 @@ from groundstation.fleet.track import Tracker
 from swarmlink.mavlink.autopilots import Command
 from swarmlink.mavlink.items import mavlink as M
 
-SCENARIO = """
-[mission]
-name = "launch-unit"
-origin = { lat = 47.397742, lon = 8.545594, alt = 488.0 }
-[[uav_type]]
-name = "q"
-cruise_speed = 10.0
-max_accel = 2.5
-detect = 1.0
-handle = 1.0
-assess = 1.0
-[[uav]]
-id = 1
-type = "q"
-start = [0.0, 0.0, 30.0]
-[[target]]
-id = 1
-position = [50.0, 0.0, 30.0]
-deadline = 100.0
-"""
+from scenario_files import toml
+
+SCENARIO = toml("launch-unit", uavs={1: (0, 0, 30)}, targets={1: ((50, 0, 30), 100.0)},
+                quad={"detect": 1.0, "handle": 1.0, "assess": 1.0})
 
 
 class Ticking:
