@@ -13,6 +13,7 @@ A `from package import name` counts as an import of the submodule that defines `
 from __future__ import annotations
 
 import ast
+import functools
 import importlib
 import inspect
 import sys
@@ -62,8 +63,10 @@ def _defining_module(package: str, name: str) -> str:
     return package
 
 
+@functools.cache
 def imports() -> dict[str, set[str]]:
-    """module -> the project modules it imports (anywhere in the file, TYPE_CHECKING blocks aside)."""
+    """module -> the project modules it imports (anywhere in the file, TYPE_CHECKING blocks aside).
+    Read once per test process: three rules check the same graph (nothing here changes it)."""
     graph: dict[str, set[str]] = {}
     for mod, path in MODULES.items():
         tree = ast.parse(path.read_text(), str(path))
