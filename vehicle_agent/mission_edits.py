@@ -3,7 +3,9 @@
 The agent (vehicle_agent.agent) holds a MissionEdits and feeds it the FSM's mission actions
 (InsertWork / RemoveWork). An edit re-encodes the coming visits with their slack metadata
 (swarmlink.mavlink.slackmeta), uploads the whole mission, then points the autopilot at the item it
-should fly now; how the upload of an awarded work ended goes back to the FSM (`on_inserted`).
+should fly now; how the upload of an awarded work ended goes back to the FSM (`on_inserted`). An
+upload that failed once its last item was out is decided by a read-back (readback_verdict): a lost
+final ACK is an edit made, not one to report failed.
 Reads of the mission (at start, after a change it did not make) go through here too, so two
 transfers never overlap. What the autopilot's mission is and where the vehicle is in it is the
 MissionView both share: the agent's telemetry moves it along, an upload replaces it.
@@ -17,6 +19,7 @@ from typing import Any, Callable
 from swarmlink.collab.values import InsertReason, InsertWork
 from swarmlink.mavlink.mission_client import MissionClient, OpKind
 from swarmlink.mavlink.autopilots import SIDECAR
+from swarmlink.mavlink.autopilots.holding import readback_verdict
 from swarmlink.mavlink.slackmeta import MissionSchedule, TargetMeta, decode, encode_with_sidecar, round_hold
 from vehicle_agent import predict
 
@@ -123,7 +126,18 @@ class MissionEdits:
             self._apply()
 
     def _done(self, op, edit) -> None:
-        v = self.view
+        if op.kind == OpKind.DOWNLOAD and edit is not None:       # the read-back after a failed upload
+            got = list(op.items) if op.result.ok else None
+            h, stored = readback_verdict(edit["failed"], edit["items"], got, self.view.storage) \
+                if got is not None else (None, False)
+            if stored:
+                log.info("agent %s: %s; it holds %s: the edit is made", self.uav, edit["failed"].message,
+                         h.describe())
+                self._uploaded(edit)
+            else:
+                self._upload_failed(edit, f'{edit["failed"].message}; it holds '
+                                    f'{h.describe() if h else "an unknown mission (the read-back failed)"}')
+            return
         if op.kind == OpKind.DOWNLOAD:
             if not op.result.ok:
                 self.read_again(self.wall() + 1.0)
@@ -131,25 +145,37 @@ class MissionEdits:
             self._on_download(list(op.items))
         elif op.kind == OpKind.UPLOAD:
             if op.result.ok:
-                v.items, v.schedule, now_seq = edit["items"], edit["schedule"], edit["seq"]
-                if edit.get("sidecar") is not None:
-                    if self.sidecars is not None:
-                        self.sidecars.keep(edit["sidecar"])
-                    if self._on_sidecar is not None:
-                        self._on_sidecar(edit["sidecar"])
-                # a new item to fly now is always commanded (even at the same seq: a different item
-                # may sit there now); the same item moved elsewhere only when its seq changed
-                if now_seq is not None and (edit["explicit"] or now_seq != v.seq):
-                    self.op = self.client.set_current(now_seq)
-                    if now_seq != v.seq:
-                        v.hold_since = None
-                    v.seq = now_seq          # our view follows the new numbering at once
+                self._uploaded(edit)
+            elif op.result.after_last and self.view.storage is not None:
+                # the vehicle may hold the whole edit (only its final ACK lost): the read-back decides
+                self.op, self._op_edit = self.client.download(), {**edit, "failed": op.result}
             else:
-                log.warning("agent %s: mission upload failed: %s", self.uav, op.result.message)
-            if edit.get("req_id"):
-                self._on_inserted(edit["req_id"], op.result.ok)
-            elif not op.result.ok:
-                self.pending.insert(0, edit["action"])     # reclaims and removals are retried
+                self._upload_failed(edit, op.result.message)
+
+    def _uploaded(self, edit: dict) -> None:
+        v = self.view
+        v.items, v.schedule, now_seq = edit["items"], edit["schedule"], edit["seq"]
+        if edit.get("sidecar") is not None:
+            if self.sidecars is not None:
+                self.sidecars.keep(edit["sidecar"])
+            if self._on_sidecar is not None:
+                self._on_sidecar(edit["sidecar"])
+        # a new item to fly now is always commanded (even at the same seq: a different item
+        # may sit there now); the same item moved elsewhere only when its seq changed
+        if now_seq is not None and (edit["explicit"] or now_seq != v.seq):
+            self.op = self.client.set_current(now_seq)
+            if now_seq != v.seq:
+                v.hold_since = None
+            v.seq = now_seq          # our view follows the new numbering at once
+        if edit.get("req_id"):
+            self._on_inserted(edit["req_id"], True)
+
+    def _upload_failed(self, edit: dict, why: str) -> None:
+        log.warning("agent %s: mission upload failed: %s", self.uav, why)
+        if edit.get("req_id"):
+            self._on_inserted(edit["req_id"], False)
+        else:
+            self.pending.insert(0, edit["action"])     # reclaims and removals are retried
 
     def _apply(self) -> None:
         a, v, p = self.pending[0], self.view, self._profile()

@@ -139,9 +139,9 @@ def run(args: argparse.Namespace) -> int:
                 res = gcs.upload(items, code, _Progress(f"upload {t}", len(items), args.quiet))
                 n = len(items)
                 if not res.ok and code == 0 and not args.no_readback:
-                    held, kind = _holds(gcs, items, old, peer, log)
+                    held, stored = _holds(gcs, res, items, old, peer, log)
                     report["holds"] = held
-                    if res.after_last and kind == "new":     # the read-back decides: stored, the final ACK lost
+                    if stored:                               # the read-back decides: stored, the final ACK lost
                         confirmed[t] = True
                         res = replace(res, status=SUCCESS, mission_result=None, item=None,
                                       message=f"uploaded {n} items, confirmed by reading them back ({res.message}; "
@@ -187,16 +187,16 @@ def _snapshot(gcs, log):
     return None
 
 
-def _holds(gcs, items, old, peer, log) -> tuple[str, str]:
-    """Read the mission back after a failed upload: (what the vehicle holds in words, Holding.kind or
-    "unknown")."""
+def _holds(gcs, failed, items, old, peer, log) -> tuple[str, bool]:
+    """Read the mission back after the failed upload `failed`: (what the vehicle holds in words, whether
+    the upload succeeded after all: readback_verdict)."""
     from swarmlink.mavlink.autopilots import for_heartbeat
-    from swarmlink.mavlink.autopilots.holding import holding
+    from swarmlink.mavlink.autopilots.holding import readback_verdict
     from swarmlink.mavlink.items import mavlink as M
 
     heard = gcs.mission.heard_at is not None and time.monotonic() - gcs.mission.heard_at < 1.0
     if not heard and gcs.wait_for("HEARTBEAT", timeout=3.0) is None:
-        return "an unknown mission: the vehicle is not heard", "unknown"
+        return "an unknown mission: the vehicle is not heard", False
     end = time.monotonic() + READBACK_WAIT
     while True:
         res, got = gcs.download(0)
@@ -209,8 +209,8 @@ def _holds(gcs, items, old, peer, log) -> tuple[str, str]:
             "asking again")
         time.sleep(0.5)
     if not res.ok:
-        return f"an unknown mission: the read-back failed ({res.message})", "unknown"
+        return f"an unknown mission: the read-back failed ({res.message})", False
     ap = for_heartbeat(peer.autopilot, peer.mav_type)
-    h = holding(items, old, got, ap.storage)
-    return h.describe(), h.kind
+    h, stored = readback_verdict(failed, items, got, ap.storage, old)
+    return h.describe(), stored
 

@@ -8,7 +8,9 @@ Each vehicle's missions are encoded for its autopilot (its link's family: carrie
 holds it keeps) and a sidecar-carrier vehicle's Sidecar is replaced with the mission it belongs to.
 An agent that changes its PX4 mission (a handover) publishes the new mission's Sidecar (`take_sidecar`):
 kept, and used for the read-back whose identity it carries, so the vehicle is tracked along its new
-mission whichever of the two (read-back or sidecar) arrives first.
+mission whichever of the two (read-back or sidecar) arrives first. An upload that failed once its last
+item was out is read back at once: the whole new mission there means only the final ACK was lost
+(readback_verdict), so it counts as uploaded and is not sent again.
 
     ops = MissionOps(vehicles, scenario, origin, log, clock, wall)
     ops.replace(uav, schedule)     # upload it once the vehicle is not holding at a target
@@ -23,6 +25,7 @@ from enum import StrEnum
 from typing import TYPE_CHECKING, Any, Callable
 
 from swarmlink.mavlink.autopilots import SIDECAR
+from swarmlink.mavlink.autopilots.holding import readback_verdict
 from swarmlink.mavlink.carriers import MissionFormatError, Sidecar, mission_identity
 from swarmlink.mavlink.slackmeta import MissionSchedule, decode, encode_with_sidecar, flavor_for, renumber, round_hold
 
@@ -37,6 +40,7 @@ HEARD_KEEP = 4             # agents' sidecars remembered per vehicle (a read-bac
 class OpKind(StrEnum):
     UPLOAD = "upload"
     DOWNLOAD = "download"
+    CHECK = "check"          # the read-back after an upload that failed once its last item was out
 
 
 @dataclass
@@ -49,6 +53,8 @@ class _Transfers:
     next_try: float = 0.0
     want_download: bool = False
     sidecar: Sidecar | None = None            # the metadata of the running upload
+    sent: MissionSchedule | None = None       # the schedule the running upload (or its check) carries
+    failed: Any = None                        # CHECK: the upload's failed Result
 
 
 class MissionOps:
@@ -145,7 +151,7 @@ class MissionOps:
             if t.pending is not None and not holding:
                 ap = v.link.autopilot
                 t.items, t.sidecar = encode_with_sidecar(t.pending, self.origin, flavor_for(ap), ap.storage)
-                t.op, t.kind = v.link.mission.upload(t.items), OpKind.UPLOAD
+                t.op, t.kind, t.sent = v.link.mission.upload(t.items), OpKind.UPLOAD, t.pending
                 tr.stale()
             elif t.want_download:
                 t.want_download = False
@@ -154,21 +160,51 @@ class MissionOps:
     def _finished(self, v, t: _Transfers, now: float) -> None:
         op, kind, t.op = t.op, t.kind, None
         if kind is OpKind.DOWNLOAD and op.result.ok:
-            v.items = list(op.items)
-            try:
-                v.tracker.set_schedule(self.decode(v.uav, v.items))
-            except ValueError:
-                v.tracker.set_schedule(None)
+            self._track_read_back(v, op.items)
         elif kind is OpKind.UPLOAD and op.result.ok:
-            ap = v.link.autopilot
-            v.items, t.pending = ap.storage.expected_download(t.items), None
-            if ap.carrier == SIDECAR:
-                self.sidecars[v.uav] = t.sidecar
-            v.tracker.set_schedule(self.decode(v.uav, v.items))
-            self.log.event("mission_uploaded", time=self.clock.now(), uav=v.uav, items=len(v.items))
+            self._uploaded(v, t)
+        elif kind is OpKind.UPLOAD and op.result.after_last:
+            # the vehicle may hold the whole mission (only the final ACK lost): its read-back decides,
+            # at once (nothing else may run on this vehicle's client meanwhile), not a second upload
+            t.failed, t.op, t.kind = op.result, v.link.mission.download(), OpKind.CHECK
+        elif kind is OpKind.CHECK:
+            failed, t.failed = t.failed, None
+            if op.result.ok:
+                ap = v.link.autopilot
+                h, stored = readback_verdict(failed, t.items, op.items, ap.storage)
+                if stored:
+                    self.log.say(f"UAV {v.uav}: {failed.message}; it holds {h.describe()}: verified by the read-back")
+                    self._uploaded(v, t, confirmed=True)
+                    return
+                self.log.say(f"UAV {v.uav}: re-plan upload failed ({failed.message}); it holds {h.describe()}: "
+                             "uploading again", "warning")
+                self._track_read_back(v, op.items)
+            else:
+                t.want_download = True
+            t.next_try = now + RETRY_AFTER
         else:
             t.next_try = now + RETRY_AFTER
             # a failed upload may have left a partial mission (ArduPilot writes items as they arrive):
             # read it back when no upload can run (during a hold), so the vehicle is tracked along
             # what it really flies until the pending schedule replaces it
             t.want_download = True
+
+    def _track_read_back(self, v, items: list) -> None:
+        v.items = list(items)
+        try:
+            v.tracker.set_schedule(self.decode(v.uav, v.items))
+        except ValueError:
+            v.tracker.set_schedule(None)
+
+    def _uploaded(self, v, t: _Transfers, confirmed: bool = False) -> None:
+        """The upload of `t.sent` is on the vehicle (acknowledged, or `confirmed` by its read-back)."""
+        ap = v.link.autopilot
+        v.items = ap.storage.expected_download(t.items)
+        if t.pending is t.sent:                # a schedule replaced meanwhile is still to be uploaded
+            t.pending = None
+        t.sent = None
+        if ap.carrier == SIDECAR:
+            self.sidecars[v.uav] = t.sidecar
+        v.tracker.set_schedule(self.decode(v.uav, v.items))
+        self.log.event("mission_uploaded", time=self.clock.now(), uav=v.uav, items=len(v.items),
+                       **({"confirmed_by": "readback"} if confirmed else {}))

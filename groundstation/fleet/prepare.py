@@ -38,7 +38,7 @@ from groundstation.fleet.errors import FleetError, check_move
 from groundstation.fleet.state import LinkState, Phase
 from groundstation.missionplan import build_mission_with_sidecar, refusals
 from swarmlink.mavlink.autopilots import SIDECAR, Autopilot, by_name, readback_difference
-from swarmlink.mavlink.autopilots.holding import holding
+from swarmlink.mavlink.autopilots.holding import readback_verdict
 from swarmlink.mavlink.carriers import Sidecar
 from swarmlink.mavlink.slackmeta import MissionSchedule, decode, encode_with_sidecar, flavor_for
 
@@ -195,8 +195,9 @@ class Preparation:
             return
         if self.stage[u] is Stage.CHECK:
             failed = self.failed.pop(u)
-            h = holding(self.missions[u], None, op.items, v.link.autopilot.storage) if op.result.ok else None
-            if h is not None and h.kind == "new" and failed.after_last:
+            h, stored = readback_verdict(failed, self.missions[u], op.items, v.link.autopilot.storage) \
+                if op.result.ok else (None, False)
+            if stored:
                 # the read-back decides: ArduPilot answers a re-sent last item with ERROR when only the final
                 # ACK was lost; the mission read back is the new one, so it is verified, not uploaded again
                 v.items = list(self.missions[u])

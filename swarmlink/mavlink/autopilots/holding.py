@@ -7,6 +7,12 @@ not from what it believes the autopilot does. Pure: the missions in, a Holding o
 
     h = holding(new, old, got, ap.storage)   # new: as uploaded; old, got: as downloaded (None: unknown)
     h.kind in ("new", "old", "partial", "other", "empty"); h.written; h.describe()
+    h, ok = readback_verdict(op.result, new, got, ap.storage, old)   # the failed upload a success after all?
+
+`readback_verdict` is the one rule every upload asks after a failure (`swarm mission upload`, the run's
+start-up uploads, its re-plan uploads in flight, an agent's handover edit): a failure once the last
+item was out (`Result.after_last`) with a read-back that is the whole new mission was only a lost
+final ACK (ArduPilot answers the re-sent last item with MAV_MISSION_ERROR once it stored the mission).
 """
 from __future__ import annotations
 
@@ -16,7 +22,7 @@ from typing import Sequence
 from ..items import MissionItem
 from .storage import MissionStorage, item_difference, readback_difference
 
-__all__ = ["Holding", "holding"]
+__all__ = ["Holding", "holding", "readback_verdict"]
 
 
 @dataclass(frozen=True)
@@ -78,3 +84,12 @@ def holding(new: Sequence[MissionItem], old: Sequence[MissionItem] | None, got: 
         return Holding("other", n, old_known=known)
     after = known and len(old) >= n and all(_same(old[j], got[j], j, skip) for j in range(k, n))
     return Holding("partial", n, written=k, old_after=after and n > k, old_known=known)
+
+
+def readback_verdict(result, new: Sequence[MissionItem], got: Sequence[MissionItem], storage: MissionStorage,
+                     old: Sequence[MissionItem] | None = None) -> tuple[Holding, bool]:
+    """What the vehicle holds after the failed upload `result` of `new` (read back as `got`), and whether
+    the upload succeeded after all: it failed after its last item was sent and the vehicle holds the
+    whole new mission, so only the final ACK was lost. Never True for a failure before the last item."""
+    h = holding(new, old, got, storage)
+    return h, bool(getattr(result, "after_last", False)) and h.kind == "new"
