@@ -31,9 +31,8 @@ from swarmlink.bus.messages import GcsPlan, UavState
 from swarmlink.collab.config import Config, agent_config
 from swarmlink.collab.fsm import CollabFSM
 from swarmlink.collab.messages import Claims, Transition, publish
-from swarmlink.collab.table import CollabProtocolError, Event, State
-from swarmlink.collab.values import (Forecast, InsertReason, InsertWork, Owned, Quote, RemoveReason, RemoveWork,
-                                     WorkFinished, WorkInserted)
+from swarmlink.collab.table import CollabProtocolError
+from swarmlink.collab.values import (Forecast, Owned, Quote, WorkFinished, WorkInserted)
 from swarmlink.geo import geodetic_to_enu
 from swarmlink.mavlink.autopilots import SIDECAR, ArduCopter, for_heartbeat
 from swarmlink.mavlink.items import mavlink
@@ -43,6 +42,7 @@ from swarmlink.mavlink.slackmeta import MissionFormatError, decode, flavor_for
 from swarmlink.mavlink.transport import Connection
 from swarmlink.record.fsm import tap
 from vehicle_agent import predict
+from vehicle_agent.awards import Awards
 from vehicle_agent.clock import MissionClock
 from vehicle_agent.mailbox import Mailbox
 from vehicle_agent.mission_edits import MissionEdits, MissionView, overdue_wait
@@ -107,14 +107,17 @@ class VehicleAgent:
         self._last_forecast_wall = -1e9
         self.errors = 0
         self.transitions: list = []            # every Transition, for tests and reports
-        self._awards: dict[str, InsertWork] = {}   # req_id -> the awarded work its upload carries
-        self._accepting = ""                   # the award the FSM waits for (its state accepting)
-        self.reconciled = 0                    # uploads that ended after the FSM gave up on them
+        self.awards = Awards(self.uav)         # the awarded works the uploads carry (vehicle_agent.awards)
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
 
     def mission_time(self) -> float | None:
         return self.clock.mission_time()
+
+    @property
+    def reconciled(self) -> int:
+        """Uploads that ended after the FSM gave up on them (vehicle_agent.awards)."""
+        return self.awards.reconciled
 
     def has_mail(self, waking_only: bool = True) -> bool:
         """Bus mail waiting (waking_only: in the inboxes that wake it; an AgentPool polls this)."""
@@ -277,34 +280,14 @@ class VehicleAgent:
 
     def _inserted(self, req_id: str, ok: bool) -> None:
         """The upload of an awarded work ended: tell the FSM (which acknowledges the award), if it
-        still waits for it; else reconcile the mission with it."""
+        still waits for it; else reconcile the mission with it (vehicle_agent.awards)."""
         now = self.mission_time() or 0.0
-        work = self._awards.pop(req_id, None)
-        if self.fsm is not None and self.fsm.state is State.ACCEPTING and self._accepting == req_id:
+        if self.awards.waited(req_id, self.fsm):
             self._act(self.fsm.handle(WorkInserted(req_id, ok), now), now)
             return
-        self._reconcile(req_id, work, ok)
-
-    def _reconcile(self, req_id: str, work: InsertWork | None, ok: bool) -> None:
-        """An upload that outlasted the FSM's insert timeout (the FSM refused the award and queued
-        the work's removal), or ended after the FSM was rebuilt from a new mission: the mission must
-        hold the work exactly when the FSM owns it. Uploaded but not owned: taken out again (unless
-        its removal is queued already); not uploaded: nothing to undo."""
-        self.reconciled += 1
-        if not ok or work is None:
-            log.info("agent %s: upload for %s ended (%s) after the FSM gave up on it", self.uav, req_id,
-                     "ok" if ok else "failed")
-            return
-        o = self.fsm.owned.get(work.target) if self.fsm is not None else None
-        if o is not None and o.epoch >= work.epoch:
-            return                                  # the FSM holds it (rebuilt from this very mission)
-        if any(isinstance(a, RemoveWork) and a.target == work.target for a in self.edits.pending):
-            log.info("agent %s: target %s uploaded for %s after its insert timeout; its removal follows",
-                     self.uav, work.target, req_id)
-            return
-        log.info("agent %s: target %s uploaded for %s but not owned: taking it out again", self.uav,
-                 work.target, req_id)
-        self.edits.queue([RemoveWork(work.target, work.activities, RemoveReason.INSERT_FAILED)])
+        undo = self.awards.reconcile(req_id, ok, self.fsm, self.edits.pending)
+        if undo is not None:
+            self.edits.queue([undo])
 
     def _track(self, now: float) -> None:
         s = self.view.schedule
@@ -362,14 +345,9 @@ class VehicleAgent:
             self.edits.read_again(at=None)
 
     def _act(self, out: list, now: float) -> None:
+        self.awards.note(out)
         for m in out:
-            if isinstance(m, InsertWork) and m.reason == InsertReason.AWARD:
-                self._awards[m.req_id] = m
             if isinstance(m, Transition):
-                if m.event == Event.AWARDED:
-                    self._accepting = m.req_id
-                elif m.source == State.ACCEPTING:
-                    self._accepting = ""
                 self.transitions.append(m)
                 log.info("agent %s: %s -> %s (%s) target %s %s", self.uav, m.source, m.dest, m.event, m.target, m.note)
         self.edits.queue(self.outbox.send(out))     # what a peer waits for first: see vehicle_agent.outbox
