@@ -38,6 +38,7 @@ from swarmlink.mavlink.autopilots import SIDECAR, ArduCopter, for_heartbeat
 from swarmlink.mavlink.items import mavlink
 from swarmlink.mavlink.link import Link
 from swarmlink.mavlink.mission_client import MissionClient
+from swarmlink.mavlink.carriers import Sidecar
 from swarmlink.mavlink.slackmeta import MissionFormatError, decode, flavor_for
 from swarmlink.mavlink.transport import Connection
 from swarmlink.record.fsm import tap
@@ -336,6 +337,7 @@ class VehicleAgent:
         car = (plan.get("sidecars") or {}).get(str(self.uav)) if isinstance(plan.get("sidecars"), dict) else None
         if isinstance(car, str) and self.sidecars.keep_json(car) and self.view.schedule is None and self.view.items:
             self._unadopted = self._unadopted or self.view.items      # read with it now
+        self._answer_sidecar(car)
         self.edits.plan_heard = True
         if self._unadopted is not None and self.view.seq >= 0:
             self._adopt(self._unadopted)
@@ -343,6 +345,21 @@ class VehicleAgent:
         # the first handover's upload back by tens of mission seconds
         if self.view.schedule is None or self.view.total != self.ap.mission_total(len(self.view.items)):
             self.edits.read_again(at=None)
+
+    def _answer_sidecar(self, car: Any) -> None:
+        """A plan without the sidecar of the mission this agent flies (it changed the mission while no
+        ground station ran: a handover) is answered with that sidecar: a resumed ground station cannot
+        decode the mission without it, and only this agent has it."""
+        v = self.view
+        if v.flavor is None or v.flavor.carrier != SIDECAR or v.schedule is None:
+            return
+        mine = self.sidecars.find(v.items, v.flavor.home_item)
+        try:
+            theirs = Sidecar.from_json(car).identity if isinstance(car, str) else None
+        except MissionFormatError:
+            theirs = None
+        if mine is not None and mine.identity != theirs:
+            self.outbox.sidecar(self.uav, mine, self.clock.mission_time())
 
     def _act(self, out: list, now: float) -> None:
         self.awards.note(out)

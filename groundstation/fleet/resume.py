@@ -120,25 +120,34 @@ def carry_over(prior: Prior, targets: Targets, vehicles: Vehicles, log_: RunLog,
 class Stage(StrEnum):
     QUIET = "quiet"          # not heard yet
     READING = "reading"      # its mission is being downloaded
+    SIDECAR = "sidecar"      # read, a sidecar-carrier mission nobody here has the sidecar of: its agent is asked
     READY = "ready"          # its mission is one of this run's
 
 
 STAGE_NEXT: dict[Stage, frozenset[Stage]] = {
     Stage.QUIET: frozenset({Stage.READING, Stage.READY}),
-    Stage.READING: frozenset({Stage.READING, Stage.READY}),
+    Stage.READING: frozenset({Stage.READING, Stage.SIDECAR, Stage.READY}),
+    Stage.SIDECAR: frozenset({Stage.READY}),
     Stage.READY: frozenset(),
 }
+SIDECAR_WAIT = 10.0        # wall s an agent has to answer with the sidecar of the mission it changed
+ASK_EVERY = 2.0            # wall s between two asks (the plan, which an agent answers: vehicle_agent.agent)
 
 
 class Reattach:
     """Preparation's place on a resumed run (the same begin / advance / timeout the run loop calls)."""
 
     def __init__(self, vehicles: Vehicles, targets: Targets, missions: MissionOps, log: RunLog,
-                 timeline: Timeline, options: FleetOptions, wall: Callable[[], float], since: float = 0.0):
-        """since: the mission time of the dead run's last look (what it had not seen done was done later)."""
+                 timeline: Timeline, options: FleetOptions, wall: Callable[[], float], since: float = 0.0,
+                 ask: Callable[[], None] | None = None):
+        """since: the mission time of the dead run's last look (what it had not seen done was done later).
+        ask(): asks the agents for their missions' sidecars (the plan publication: an agent answers a plan
+        that does not carry the sidecar of the mission it flies with that sidecar); None: nobody to ask."""
         self.vehicles, self.targets, self.missions, self.log, self.timeline, self.wall = \
             vehicles, targets, missions, log, timeline, wall
-        self.since = since
+        self.since, self.ask = since, ask
+        self.waiting: dict[int, tuple[list, float, str]] = {}   # uav -> (its items, since when, why undecodable)
+        self._asked = -1e9
         self.connect_timeout, self.window = options.connect_timeout, options.window
         self.stage = {u: Stage.QUIET for u in vehicles}
         self.ops: dict[int, Any] = {}
@@ -177,6 +186,8 @@ class Reattach:
             if op.done:
                 del self.ops[u]
                 self._finished(u, op)
+        for u in list(self.waiting):
+            self._sidecar_came(u)
         for u in list(self.placing):
             self._place(u)
         done = all(s is Stage.READY for s in self.stage.values())
@@ -203,8 +214,41 @@ class Reattach:
         try:
             schedule = self.missions.decode(u, items)
         except ValueError as e:
-            raise FleetError(f"UAV {u}: its mission ({len(items)} items) is not one this run uploaded: "
-                             f"{e}") from None
+            if v.link.autopilot.carrier != SIDECAR or self.ask is None:
+                raise FleetError(f"UAV {u}: its mission ({len(items)} items) is not one this run uploaded: "
+                                 f"{e}") from None
+            # an agent changed it while no ground station ran: its sidecar is with that agent only
+            self._move(u, Stage.SIDECAR)
+            self.waiting[u] = (items, self.wall(), str(e))
+            self._ask()
+            return
+        self._take(u, items, schedule)
+
+    def _ask(self) -> None:
+        if self.wall() - self._asked >= ASK_EVERY:
+            self._asked = self.wall()
+            self.ask()
+
+    def _sidecar_came(self, u: int) -> None:
+        """A mission waiting for its sidecar: decoded once the agent's answer came (MissionOps.take_sidecar),
+        asked again meanwhile, an error once SIDECAR_WAIT passed."""
+        items, since, why = self.waiting[u]
+        try:
+            schedule = self.missions.decode(u, items)
+        except ValueError:
+            if self.wall() - since > SIDECAR_WAIT:
+                raise FleetError(f"UAV {u}: its mission ({len(items)} items) is not one this run uploaded: {why}; "
+                                 f"its agent sent no sidecar of it within {SIDECAR_WAIT:g} s") from None
+            self._ask()
+            return
+        del self.waiting[u]
+        self.log.say(f"UAV {u}: its mission was changed by its agent while no ground station ran: decoded with "
+                     "the sidecar the agent sent")
+        self._take(u, items, schedule)
+
+    def _take(self, u: int, items: list, schedule) -> None:
+        """A mission decoded: it must be the run's, then the vehicle is placed along it."""
+        v = self.vehicles[u]
         bad = self.mismatch(schedule)
         if bad:
             raise FleetError(f"UAV {u}: its mission is not one this run uploaded: {bad}")

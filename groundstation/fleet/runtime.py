@@ -122,7 +122,8 @@ class Fleet:
             prep = Preparation(vehicles, uploads, scenario, targets, log, self.phases, options, wall, sidecars)
             launch = Launch(scenario, vehicles, self.io, pump, run, clock, self.phases, plan_pub, options.speed)
         else:
-            prep = Reattach(vehicles, targets, missions, log, self.phases, options, wall, prior.mission_time)
+            prep = Reattach(vehicles, targets, missions, log, self.phases, options, wall, prior.mission_time,
+                            ask=plan_pub.publish if bus is not None else None)
             launch = Rejoin(prior, run, clock, self.phases, plan_pub)
         self.loop = RunLoop(run=run, pump=pump, preparation=prep, launch=launch, links=links, adds=adds,
                             missions=missions, placer=placer, custody=custody, clock=clock, targets=targets,

@@ -2,7 +2,13 @@
 vehicle on a `swarm router` bus (all their own processes), the ground station is SIGKILLed mid-mission
 (some targets done, others flying), and `swarm run --connect --resume` carries the mission to the end:
 every target done exactly once, none lost, exit 0, the JSON of the whole mission. The killed run's
-recording, left without its summary, still replays; the resumed one names it."""
+recording, left without its summary, still replays; the resumed one names it.
+
+While no ground station runs, the agents hand a target over: UAV 1 (a PX4: its slack metadata travels
+in a sidecar beside the mission) is held, cannot make target 5's deadline, and gives it to UAV 2 (an
+ArduCopter: the metadata in its mission). UAV 1's new mission's sidecar is then only with its agent,
+which answers the resumed ground station's plan with it; the resumed run counts target 5 once, done by
+the helper, and exits 0 (every target on time)."""
 from __future__ import annotations
 
 import json
@@ -17,7 +23,7 @@ from groundstation.cli import main
 from swarmlink.bus import Bus
 from swarmlink.bus import keys as bus_keys
 from swarmlink.bus.config import BusConfig, free_port
-from swarmlink.collab.messages import TargetDone
+from swarmlink.collab.messages import HelpAck, TargetDone
 
 from live_run import wait
 from scenario_files import toml
@@ -26,8 +32,19 @@ ROOT = Path(__file__).resolve().parents[2]
 SWARM = [sys.executable, "-m", "groundstation"]
 SPEED = 10.0
 # two rows of five targets 50 m apart, one row per UAV: a target done every 19 mission s on each; the
-# kill after the first two are done, the resume after one more was done with no ground station
-TARGETS = {k + 1: ((50.0 * (k % 5 + 1), 0.0 if k < 5 else 60.0, 20.0), 400.0) for k in range(10)}
+# kill after the first two are done, the resume after a handover and one more target done with no ground
+# station. UAV 1 is held 60 s from 35 s: target 5 (due at 130 s, planned at ~86 s) would be late on it,
+# UAV 2 ends its row at ~86 s 60 m away from it
+TARGETS = {k + 1: ((50.0 * (k % 5 + 1), 0.0 if k < 5 else 60.0, 20.0), 130.0 if k == 4 else 400.0) for k in range(10)}
+HELD = {"uav": 1, "at": 35.0, "kind": "hold", "duration": 60.0}
+
+
+def scenario_text() -> str:
+    """UAV 1 a PX4 quad, UAV 2 an ArduCopter one (the default)."""
+    text = toml("resume-it", uavs={1: (0, 0, 20), 2: (0, 60, 20)}, targets=TARGETS, disturbances=[HELD])
+    head, sep, rest = text.partition("[[uav]]")
+    px4 = head[head.index("[[uav_type]]"):].replace('name = "quad"', 'name = "px4quad"\nautopilot = "px4"', 1)
+    return head + px4.rstrip() + "\n\n" + sep + rest.replace('type = "quad"', 'type = "px4quad"', 1)
 
 
 def _stop(p: subprocess.Popen) -> None:
@@ -55,7 +72,7 @@ def test_ground_station_killed_and_resumed(tmp_path, monkeypatch, capsys):
     monkeypatch.setenv("SWARM_RUNTIME_DIR", str(runtime))
     env = {**os.environ, "PYTHONUNBUFFERED": "1", "PYTHONPATH": os.pathsep.join(sys.path)}
     path = tmp_path / "resume.toml"
-    path.write_text(toml("resume-it", uavs={1: (0, 0, 20), 2: (0, 60, 20)}, targets=TARGETS))
+    path.write_text(scenario_text())
     ep = f"tcp/127.0.0.1:{free_port()}"
     procs: list[subprocess.Popen] = []
     bus = None
@@ -69,8 +86,14 @@ def test_ground_station_killed_and_resumed(tmp_path, monkeypatch, capsys):
         assert json.loads(router.stdout.readline())["endpoint"] == ep
         bus = Bus.open(BusConfig.client(ep), name="test")               # what the agents report done, all along
         reported: set[tuple[int, int]] = set()
-        bus.subscribe(bus_keys.mission_all("resume-it"),
-                      lambda _k, m: reported.add((m.uav, m.target)) if isinstance(m, TargetDone) else None)
+        handed: list[HelpAck] = []
+
+        def heard(_k, m):
+            if isinstance(m, TargetDone):
+                reported.add((m.uav, m.target))
+            elif isinstance(m, HelpAck) and m.accepted:
+                handed.append(m)
+        bus.subscribe(bus_keys.mission_all("resume-it"), heard)
         vehicles = json.loads(emu.stdout.readline())["vehicles"]
         addrs = {v["sysid"]: v["address"] for v in vehicles}
         for u, a in addrs.items():
@@ -90,6 +113,9 @@ def test_ground_station_killed_and_resumed(tmp_path, monkeypatch, capsys):
         done_before = {f["target"] for f in before["done"]}
         assert 2 <= len(done_before) < len(TARGETS), done_before
         wait(lambda: {t for _u, t in reported} - done_before, 60)        # one more, with no ground station
+        wait(lambda: handed, 60)                                         # ... and the handover
+        assert [(a.requester, a.helper, a.target) for a in handed][:1] == [(1, 2, 5)], handed
+        assert 5 not in done_before
         done_unattended = {t for _u, t in reported} - done_before
 
         killed = replay.load(str(first))          # no summary, no footer: still a recording
@@ -122,3 +148,4 @@ def test_ground_station_killed_and_resumed(tmp_path, monkeypatch, capsys):
         by_target.setdefault(t, set()).add(u)
     assert {t: len(us) for t, us in by_target.items()} == {t: 1 for t in TARGETS}, by_target
     assert {t: e["uav"] for t, e in after.tally.done.items()} == {t: min(us) for t, us in by_target.items()}
+    assert by_target[5] == {2} and after.tally.done[5]["uav"] == 2       # the handover made in the gap
