@@ -38,7 +38,6 @@ from swarmlink.mavlink.autopilots import SIDECAR, ArduCopter, for_heartbeat
 from swarmlink.mavlink.items import mavlink
 from swarmlink.mavlink.link import Link
 from swarmlink.mavlink.mission_client import MissionClient
-from swarmlink.mavlink.carriers import Sidecar
 from swarmlink.mavlink.slackmeta import MissionFormatError, decode, flavor_for
 from swarmlink.mavlink.transport import Connection
 from swarmlink.record.fsm import tap
@@ -351,15 +350,10 @@ class VehicleAgent:
         ground station ran: a handover) is answered with that sidecar: a resumed ground station cannot
         decode the mission without it, and only this agent has it."""
         v = self.view
-        if v.flavor is None or v.flavor.carrier != SIDECAR or v.schedule is None:
-            return
-        mine = self.sidecars.find(v.items, v.flavor.home_item)
-        try:
-            theirs = Sidecar.from_json(car).identity if isinstance(car, str) else None
-        except MissionFormatError:
-            theirs = None
-        if mine is not None and mine.identity != theirs:
-            self.outbox.sidecar(self.uav, mine, self.clock.mission_time())
+        if v.flavor is not None and v.flavor.carrier == SIDECAR and v.schedule is not None:
+            mine = self.sidecars.unknown_to(car, v.items, v.flavor.home_item)
+            if mine is not None:
+                self.outbox.sidecar(self.uav, mine, self.clock.mission_time())
 
     def _act(self, out: list, now: float) -> None:
         self.awards.note(out)

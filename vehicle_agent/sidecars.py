@@ -10,6 +10,7 @@ mission whose identity it carries (checksum of the items as stored, item count):
     store = SidecarStore(path)
     store.keep(Sidecar.from_json(text))
     store.find(downloaded_items, home_item=False)    # the Sidecar of exactly this mission, or None
+    store.unknown_to(plan_sidecar_json, items)       # what to answer a ground station's plan with, or None
 """
 from __future__ import annotations
 
@@ -61,3 +62,16 @@ class SidecarStore:
             if s.identity.matches(ident):
                 return s
         return None
+
+    def unknown_to(self, theirs: object, items: Sequence, home_item: bool = False) -> Sidecar | None:
+        """The kept Sidecar of this mission when a ground station's plan carries another one (`theirs`:
+        its JSON, or anything else: none): it cannot decode the mission without it (an agent's edit made
+        while no ground station ran). None when it has it already, or when this store has none."""
+        mine = self.find(items, home_item)
+        if mine is None:
+            return None
+        try:
+            known = Sidecar.from_json(theirs).identity if isinstance(theirs, str) else None
+        except MissionFormatError:
+            known = None
+        return None if mine.identity == known else mine
