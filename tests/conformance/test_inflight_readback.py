@@ -163,3 +163,26 @@ def test_an_agents_handover_edit_whose_final_ack_is_lost_is_made(emu, uav, confi
     assert d.counts == 1, f"{d.counts} uploads"
     assert 9 in [v.target for v in view.schedule.visits]
     assert len(kept) == (1 if flavor.carrier == SIDECAR else 0)      # a PX4 edit's sidecar: published once
+
+
+def test_a_schedule_replaced_while_its_predecessor_uploads_is_uploaded_next(emu):
+    """A re-plan that lands while the previous one is being uploaded is not lost when that upload ends."""
+    uav = 1
+    link = VehicleLink(uav, "udpout:%s:%d" % emu.address(uav), ORIGIN, autopilot=ArduCopter())
+    vehicles = Vehicles({uav: Vehicle(uav, link, Tracker(uav, None, (1.0, 1.0, 1.0), {}))})
+    ops = MissionOps(vehicles, None, ORIGIN, Log(), MissionClock(vehicles), time.monotonic)
+
+    def pump():
+        link.receive()
+        link.poll(time.monotonic())
+        ops.poll()
+        time.sleep(0.002)
+    try:
+        until(lambda: link.heard, pump)
+        ops.replace(uav, schedule([1, 2, 3]))
+        until(lambda: ops.busy(uav), pump)
+        ops.replace(uav, schedule([4, 5]))                  # while [1, 2, 3] is on its way
+        until(lambda: ops.pending(uav) is None and not ops.busy(uav), pump)
+    finally:
+        link.close()
+    assert [v.target for v in vehicles[uav].tracker.schedule.visits] == [4, 5]
