@@ -19,7 +19,7 @@ from typing import Any, Callable
 from groundstation import liverun
 from groundstation.fleet.errors import FleetError
 from groundstation.fleet.options import RunOptions
-from groundstation.fleet.runstate import ResumeError, resumed, same_plan, state_writer
+from groundstation.fleet.runstate import ResumeError, prior_plan, resumed, same_plan, state_writer
 from groundstation.fleet.runtime import Fleet
 from groundstation.scenario import Scenario, dumps
 
@@ -62,7 +62,8 @@ def fly(scenario: Scenario, options: RunOptions = RunOptions(), *,
             info.foxglove = viewer.url
             say(f"Foxglove live view on {viewer.url} (Foxglove: Open connection -> Foxglove WebSocket)")
         say(f"planning {len(scenario.targets)} targets for {len(scenario.uavs)} UAVs")
-        info.plan = plan = _plan(scenario, o)
+        # a resumed run scores the dead run's routes again instead of annealing (the swarm is unattended)
+        info.plan = plan = (prior_plan(scenario, prior) if prior is not None else None) or _plan(scenario, o)
         say(f"plan: objective {plan.objective}" + (f", {plan.phase.replace('_', ' ')}" if plan.phase else "")
             + (f", late targets {list(plan.late_targets)}" if plan.late_targets else ", every deadline met"))
         if prior is not None:

@@ -212,6 +212,29 @@ def resumed(scenario: Scenario, o: RunOptions) -> tuple[RunOptions, Prior]:
     return o, Prior(doc, path)
 
 
+def prior_plan(scenario: Scenario, prior: Prior):
+    """The dead run's plan, its routes scored again by the planner's evaluator, or None (then the seeded
+    planner makes it again): a resume must not spend the seconds of annealing (the demo's 100000
+    iterations: about 10 s) while no ground station serves the swarm. None when a target of the
+    scenario is in no route or a route names a UAV or target the scenario does not have."""
+    from groundstation.planner.evaluator import evaluate
+    from groundstation.planner.instance import build
+    from groundstation.planner.solver import DEFAULT_BETA, DEFAULT_GAMMA
+    p = prior.doc.get("plan", {})
+    inst = build(scenario)
+    try:
+        routes: list[list[int]] = [[] for _ in range(inst.m)]
+        for uav, targets in p["routes"]:
+            routes[inst.uindex(int(uav))] = [inst.tindex(int(t)) for t in targets]
+        objective, seed = str(p["objective"]), int(p["seed"])
+    except (KeyError, TypeError, ValueError, IndexError):
+        return None
+    if sorted(j for r in routes for j in r) != list(range(inst.n)):
+        return None
+    return evaluate(inst, routes, objective=objective, solver="sa", seed=seed, beta=DEFAULT_BETA,
+                    gamma=DEFAULT_GAMMA)
+
+
 def same_plan(plan, prior: Prior) -> None:
     """The seeded planner makes the same plan again; say so when it did not (the missions flown are
     the vehicles' anyway: the plan only warm-starts re-plans and names each target's planned UAV)."""
