@@ -70,18 +70,24 @@ class LinkWatch:
         if msg.get_srcComponent() == link.target[1]:
             self._heard[link.sysid] = (self.served.value, self.clock.last)
 
-    def silence(self, uav: int) -> tuple[float, float] | None:
-        """(served s, mission s) since its last datagram; None: never heard."""
+    def silence(self, uav: int, now: float | None = None) -> tuple[float, float] | None:
+        """(served s, mission s) since its last datagram; None: never heard. now: the mission time,
+        read once by a caller that asks for every vehicle (reading it looks at every vehicle's clock)."""
         h = self._heard.get(uav)
         if h is None:
             return None
-        return self.served.value - h[0], (self.clock.now() - h[1]) if self.clock.started else 0.0
+        if not self.clock.started:
+            return self.served.value - h[0], 0.0
+        return self.served.value - h[0], (self.clock.now() if now is None else now) - h[1]
 
     def check(self) -> None:
+        """Every vehicle's silence against the same mission time, read once: a read per vehicle made
+        each turn cost 250 x 250 vehicle clocks at 250 vehicles (0.2-0.7 s a turn, the rounds' lateness)."""
         self.served.tick()
         floor = max(SERVED_FLOOR, self.lost_after / self.speed)
+        now = self.clock.now() if self.clock.started else None
         for v in self.vehicles.values():
-            s = self.silence(v.uav)
+            s = self.silence(v.uav, now)
             if s is None:
                 continue
             served, sim = s

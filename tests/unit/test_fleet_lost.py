@@ -41,12 +41,12 @@ class Log:
 
 
 class Sim:
-    """Two emulated vehicles on loopback sockets and the ground station's view of them."""
+    """Two (or n) emulated vehicles on loopback sockets and the ground station's view of them."""
 
-    def __init__(self):
+    def __init__(self, n=2):
         self.wall = Clock()
         self.socks, links = {}, {}
-        for u in (1, 2):
+        for u in range(1, n + 1):
             s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
             s.bind(("127.0.0.1", 0))
             self.socks[u] = s
@@ -57,11 +57,11 @@ class Sim:
         self.log = Log()
         self.watch = LinkWatch(self.vehicles, self.targets, self.clock, self.log, None,
                                FleetOptions(speed=SPEED, lost_after=3.0), self.wall)
-        self.boot = {1: 10.0, 2: 10.0}                 # each vehicle's sim clock, s
-        self.send(1)
-        self.send(2)
-        self.read(1)
-        self.read(2)
+        self.boot = {u: 10.0 for u in links}         # each vehicle's sim clock, s
+        for u in links:
+            self.send(u)
+        for u in links:
+            self.read(u)
         self.clock.start(10.0)
 
     def close(self):
@@ -179,5 +179,28 @@ def test_the_vehicle_read_a_turn_late_after_an_emulator_stall_is_not_lost():
         for _ in range(20):
             s.turn()
         assert s.lost() == [] and not [e for e in s.log.events if e[0] == "link"]      # never lost, not even briefly
+    finally:
+        s.close()
+
+
+def test_a_check_reads_each_vehicle_clock_a_bounded_number_of_times():
+    """The mission time is read once per check, not once per vehicle: each read looks at every
+    vehicle's clock, so at 250 vehicles a read per vehicle cost 62,500 clock reads a turn."""
+    n = 40
+    s = Sim(n)
+    try:
+        reads = [0]
+        for v in s.vehicles.values():
+            real = v.link.sim_now
+
+            def counted(real=real):
+                reads[0] += 1
+                return real()
+            v.link.sim_now = counted
+        s.turn(heard=tuple(range(1, n + 1)))
+        reads[0] = 0
+        s.watch.check()
+        assert 0 < reads[0] <= 2 * n
+        assert s.lost() == []
     finally:
         s.close()
