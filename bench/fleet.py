@@ -9,11 +9,12 @@
    round, due every 0.25 s, comes: p50 / p99 / max), the ground station process's CPU share (with its
    recorder and the live server; the emulator and agents are child processes), and --viewer runs every size
    twice, without and with a Foxglove viewer connected to `--foxglove` (a separate process that
-   subscribes to every channel and reads all: the costliest viewer), side by side.
+   subscribes to every channel and reads all: the costliest viewer), side by side; --rounds N repeats
+   that N times (the order alternating) and prints every round, then the medians and with / without.
 2. `swarm run missions/demo.toml --speed 20`: its wall time and result (the CLI in a subprocess).
 
 Usage: .venv/bin/python bench/fleet.py [--sizes 5,50,250] [--no-demo] [--no-agents] [--emulator auto|process|thread]
-       [--agents auto|process|thread] [--fly S] [--viewer]
+       [--agents auto|process|thread] [--fly S] [--viewer] [--rounds N]
 Targets (issue 6): all flying in < 5 s for 250 vehicles; the demo at x20 in < 60 s. Issue 17: with a
 viewer, start-up and round lateness within 10% of the run without one.
 """
@@ -152,6 +153,23 @@ def startup(n: int, agents: bool, emulator: str = "auto", agent_mode: str = "aut
     return row
 
 
+def median(xs: list[float]) -> float:
+    xs = sorted(x for x in xs if x == x)
+    if not xs:
+        return float("nan")
+    m = len(xs) // 2
+    return xs[m] if len(xs) % 2 else (xs[m - 1] + xs[m]) / 2
+
+
+def summary(n: int, rows: dict[bool, list[dict]], keys: list[str]) -> None:
+    """The medians of every round without and with a viewer, and with / without (issue 17: within 10%)."""
+    print(f"{n} vehicles, medians of {len(rows[False])} rounds without / {len(rows[True])} with a viewer:")
+    for k in keys:
+        a, b = (median([r.get(k, float("nan")) for r in rows[v]]) for v in (False, True))
+        ratio = f"{100 * (b / a - 1):+.1f}%" if rows[True] and a == a and a > 0 else ""
+        print(f"  {k:>10}: {a:10.2f} {b:10.2f}  {ratio}")
+
+
 def demo() -> dict:
     with tempfile.TemporaryDirectory() as d:
         t = time.monotonic()
@@ -179,6 +197,9 @@ def main() -> None:
                     help="fly S s after all started: the run loop's round lateness and CPU share")
     ap.add_argument("--viewer", action="store_true",
                     help="each size twice: without and with a Foxglove viewer on `--foxglove`")
+    ap.add_argument("--rounds", type=int, default=1, metavar="N",
+                    help="N rounds of each size (with --viewer: without and with, the order alternating), "
+                         "every round printed, then the medians")
     ap.add_argument("--as-viewer", metavar="URL", help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a.as_viewer:
@@ -187,20 +208,27 @@ def main() -> None:
     cols = ["ready", "connected", "uploaded", "verified", "take_off_accepted", "flying", "started"]
     print("Start-up, wall seconds since `swarm run` began (ready = plan + emulator + agents + hub + recorder):")
     extra = ["late_p50", "late_p99", "late_max", "cpu_share"] if a.fly > 0 else []
-    print(f"{'vehicles':>8} {'viewer':>7} " + " ".join(f"{c:>17}" for c in cols)
+    print(f"{'vehicles':>8} {'round':>5} {'viewer':>7} " + " ".join(f"{c:>17}" for c in cols)
           + "".join(f"{c + (' ms' if c.startswith('late') else ''):>14}" for c in extra)
           + (f"{'viewer msgs':>13}" if a.viewer else ""))
     for n in [int(x) for x in a.sizes.split(",") if x]:
-        for viewer in ((False, True) if a.viewer else (False,)):
-            try:
-                r = startup(n, not a.no_agents, a.emulator, a.agent_mode, a.fly, viewer)
-            except Exception as e:          # a run that did not start (e.g. a timed-out phase under load)
-                print(f"{n:>8} {'yes' if viewer else 'no':>7} failed: {e}", flush=True)
-                continue
-            print(f"{n:>8} {'yes' if viewer else 'no':>7} " + " ".join(f"{r.get(c, float('nan')):>17.2f}" for c in cols)
-                  + "".join(f"{r[c]:>14.1f}" if c != "cpu_share" else f"{100 * r[c]:>13.0f}%" for c in extra)
-                  + (f"{r.get('viewer_messages', 0):>13}" if viewer else (" " * 13 if a.viewer else "")),
-                  flush=True)
+        rows: dict[bool, list[dict]] = {False: [], True: []}
+        for k in range(a.rounds):
+            order = (False, True) if k % 2 == 0 else (True, False)    # ABBA: neither goes first every round
+            for viewer in (order if a.viewer else (False,)):
+                try:
+                    r = startup(n, not a.no_agents, a.emulator, a.agent_mode, a.fly, viewer)
+                except Exception as e:          # a run that did not start (e.g. a timed-out phase under load)
+                    print(f"{n:>8} {k + 1:>5} {'yes' if viewer else 'no':>7} failed: {e}", flush=True)
+                    continue
+                rows[viewer].append(r)
+                print(f"{n:>8} {k + 1:>5} {'yes' if viewer else 'no':>7} "
+                      + " ".join(f"{r.get(c, float('nan')):>17.2f}" for c in cols)
+                      + "".join(f"{r[c]:>14.1f}" if c != "cpu_share" else f"{100 * r[c]:>13.0f}%" for c in extra)
+                      + (f"{r.get('viewer_messages', 0):>13}" if viewer else (" " * 13 if a.viewer else "")),
+                      flush=True)
+        if a.rounds > 1 or a.viewer:
+            summary(n, rows, ["flying", "started"] + extra[:3])
     if not a.no_demo:
         d = demo()
         print(f"\n`swarm run missions/demo.toml --speed 20`: {d['wall_s']:.1f} s wall (process), run wall_time_s "
