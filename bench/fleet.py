@@ -60,7 +60,8 @@ def free_port() -> int:
 
 def viewer_main(url: str) -> None:
     """A Foxglove viewer (foxglove.sdk.v1): subscribe to every channel as it is advertised, read all;
-    print the messages received when the server closes."""
+    print the messages received and its own CPU s when the server closes (it shares the machine's
+    cores with the run: its CPU is taken from the emulator, the agents and the ground station)."""
     import websockets.sync.client as wsc
     end = time.monotonic() + 300
     while True:
@@ -86,7 +87,7 @@ def viewer_main(url: str) -> None:
                     n += 1
         except Exception:                   # the server closed: the run is over
             pass
-    print(n, flush=True)
+    print(n, f"{cpu():.2f}", flush=True)
 
 
 def cpu() -> float:
@@ -149,7 +150,8 @@ def startup(n: int, agents: bool, emulator: str = "auto", agent_mode: str = "aut
                cpu_share=marks["cpu"] if fly_s > 0 and isinstance(marks.get("cpu"), float) else float("nan"))
     if view is not None:
         out, _ = view.communicate(timeout=60)
-        row["viewer_messages"] = int(out.strip() or 0)
+        got = (out.split() + ["0", "nan"])[:2]
+        row["viewer_messages"], row["viewer_cpu"] = int(got[0]), float(got[1])    # its messages, its CPU s
     return row
 
 
@@ -210,7 +212,7 @@ def main() -> None:
     extra = ["late_p50", "late_p99", "late_max", "cpu_share"] if a.fly > 0 else []
     print(f"{'vehicles':>8} {'round':>5} {'viewer':>7} " + " ".join(f"{c:>17}" for c in cols)
           + "".join(f"{c + (' ms' if c.startswith('late') else ''):>14}" for c in extra)
-          + (f"{'viewer msgs':>13}" if a.viewer else ""))
+          + (f"{'viewer msgs':>13}{'viewer CPU s':>13}" if a.viewer else ""))
     for n in [int(x) for x in a.sizes.split(",") if x]:
         rows: dict[bool, list[dict]] = {False: [], True: []}
         for k in range(a.rounds):
@@ -225,7 +227,8 @@ def main() -> None:
                 print(f"{n:>8} {k + 1:>5} {'yes' if viewer else 'no':>7} "
                       + " ".join(f"{r.get(c, float('nan')):>17.2f}" for c in cols)
                       + "".join(f"{r[c]:>14.1f}" if c != "cpu_share" else f"{100 * r[c]:>13.0f}%" for c in extra)
-                      + (f"{r.get('viewer_messages', 0):>13}" if viewer else (" " * 13 if a.viewer else "")),
+                      + (f"{r.get('viewer_messages', 0):>13}{r.get('viewer_cpu', float('nan')):>13.1f}" if viewer
+                         else (" " * 26 if a.viewer else "")),
                       flush=True)
         if a.rounds > 1 or a.viewer:
             summary(n, rows, ["flying", "started"] + extra[:3])
