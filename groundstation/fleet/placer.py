@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING, Sequence
 from groundstation.fleet.replan import NewTarget, Updates, UavNow, insert_targets, lateness, reorder
 from groundstation.fleet.replanner import Job, Replanner
 from groundstation.planner.insertion import Legs
+from swarmlink.mavlink.slackmeta import kept_work
 
 if TYPE_CHECKING:
     from groundstation.fleet.missionops import MissionOps
@@ -48,6 +49,7 @@ class Placer:
             scenario, plan, vehicles, targets, missions, log
         self.replanner = replanner if replanner is not None else Replanner()
         self.legs = legs if legs is not None else flight_table(scenario)
+        self.readies = {t.id: float(t.ready) for t in scenario.targets if t.ready > 0}   # what may not start sooner
         self.whole_replans = {"asked": 0, "applied": 0, "stale": 0, "not_better": 0, "failed": 0}
         self._again = False          # a placement came while a whole re-plan ran: ask again after it
 
@@ -71,7 +73,8 @@ class Placer:
 
     def propose(self, targets: Sequence[NewTarget]) -> tuple[Updates, str]:
         """(Updates, how) of the cheapest insertion for `targets`, not applied."""
-        return insert_targets(self.uavs(), targets, self.scenario.obstacles, legs=self.legs), "insertion"
+        return insert_targets(self.uavs(), targets, self.scenario.obstacles, legs=self.legs,
+                              readies=self.readies), "insertion"
 
     def apply(self, upd: Updates, targets: Sequence[NewTarget], how: str) -> dict:
         for uid, sched in upd.schedules.items():
@@ -91,12 +94,14 @@ class Placer:
         return [self._now_of(v) for v in self.flying()]
 
     def _now_of(self, v: Vehicle) -> UavNow:
+        """The vehicle as insertion sees it; its work time is what its autopilot holds (kept_work: the
+        planner's and the mission builder's value), so a placed target's predicted end is flown."""
         ty = self.scenario.type_of(v.uav)
         tr = v.tracker
         sched = self.missions.pending(v.uav) or tr.schedule
         holding = tr.current_target is not None and tr.current_target in tr.started and tr.current_target not in tr.done
         return UavNow(v.uav, sched, max(v.link.seq, 0), v.link.position or sched.start, v.mission_time(),
-                      ty.cruise_speed, ty.max_accel, ty.work_time, frozenset(tr.done),
+                      ty.cruise_speed, ty.max_accel, kept_work(ty.autopilot, ty.work_time), frozenset(tr.done),
                       tr.started.get(tr.current_target) if holding else None)
 
     # -- the whole re-plan, beside the loop --------------------------------------------------------
@@ -168,8 +173,8 @@ class Placer:
         uavs = self.uavs()
         upd, moved = self._updates(uavs, a.orders)
         boxes = self.scenario.obstacles
-        if upd is None or lateness(uavs, upd, boxes, self.legs) + GLOBAL_MARGIN >= \
-                lateness(uavs, Updates(), boxes, self.legs):
+        if upd is None or lateness(uavs, upd, boxes, self.legs, self.readies) + GLOBAL_MARGIN >= \
+                lateness(uavs, Updates(), boxes, self.legs, self.readies):
             self.whole_replans["not_better"] += 1
             log.info("whole re-plan after %.1f s: not clearly less late, kept the insertion", a.seconds)
             return
@@ -198,7 +203,8 @@ class Placer:
                 if owner.get(tid) != uid and tid in tg.deadlines:
                     info[tid] = NewTarget(tid, tuple(tg.positions[tid]), tg.deadlines[tid], tg.epochs.get(tid, 0) + 1)
         try:
-            return reorder(uavs, orders, info, self.scenario.obstacles, legs=self.legs), list(info.values())
+            return reorder(uavs, orders, info, self.scenario.obstacles, legs=self.legs,
+                           readies=self.readies), list(info.values())
         except ValueError as e:
             log.info("whole re-plan not applicable: %s", e)
             return None, []

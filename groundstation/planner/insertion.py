@@ -7,10 +7,12 @@ away for minutes. Here a route is an array of nodes with its end times; a place 
 legs read in a flight-time table and the route's own end times and deadlines, all places of all
 routes at once per target, so pricing a target costs O(places), not O(places x route length) flights.
 
-The model is the fleet's re-planning one (no waits: a UAV works a target as soon as it arrives, its
-hold `hold`), so a detour `delta` before visit j shifts every end from j on by `delta`:
+The model is the planner's (groundstation.planner.evaluator): a UAV works a target as soon as it
+arrives unless the target's ready time is later (start = max(arrival, ready), the only waits), then
+holds `hold`. A detour `delta_i` at place i (how much later the next visit is reached) is eaten by
+the waits after it, so visit j >= i ends later by shift_ij = max(0, delta_i - waits of visits i..j):
 
-    added lateness(i) = max(0, finish_c - dl_c) + sum_{j >= i} max(0, end_j + delta_i - dl_j) - max(0, end_j - dl_j)
+    added lateness(i) = max(0, finish_c - dl_c) + sum_{j >= i} max(0, end_j + shift_ij - dl_j) - max(0, end_j - dl_j)
 
 Flight times are the planner's (groundstation.planner.instance: the shared flight model, around
 boxes, every corner a stop); `Legs` seeds its table from an Instance and grows it for points the
@@ -185,8 +187,10 @@ class Route:
     nodes: list[int]
     holds: list[float]
     deadlines: list[float]
+    readies: list[float] = field(default_factory=list)     # earliest start at each node (0: none)
     ends: np.ndarray = field(default=None, repr=False)      # (L,) end of the work at each node
     legs: np.ndarray = field(default=None, repr=False)      # (L,) flight into each node
+    waits: np.ndarray = field(default=None, repr=False)     # (L,) wait at each node for its ready time
 
     @property
     def end(self) -> float:
@@ -222,17 +226,19 @@ class Insertion:
         self._w = 0                     # padded width: places of the longest route, with room to grow
 
     def route(self, *, uav: int, kind: Kind, start: int, t0: float, nodes: Sequence[int],
-              holds: Sequence[float], deadlines: Sequence[float]) -> Route:
+              holds: Sequence[float], deadlines: Sequence[float], readies: Sequence[float] | None = None) -> Route:
         r = Route(uav, (float(kind[0]), float(kind[1])), int(start), float(t0), list(map(int, nodes)),
-                  list(map(float, holds)), list(map(float, deadlines)))
+                  list(map(float, holds)), list(map(float, deadlines)), _readies(readies, len(nodes)))
         self._retime(r)
         self.routes.append(r)
         self._w = 0                     # padded again on the next pricing
         return r
 
-    def reroute(self, r: Route, nodes: Sequence[int], holds: Sequence[float], deadlines: Sequence[float]) -> None:
+    def reroute(self, r: Route, nodes: Sequence[int], holds: Sequence[float], deadlines: Sequence[float],
+                readies: Sequence[float] | None = None) -> None:
         """Give route `r` another order (its start and free time stay)."""
         r.nodes, r.holds, r.deadlines = list(map(int, nodes)), list(map(float, holds)), list(map(float, deadlines))
+        r.readies = _readies(readies, len(r.nodes))
         self._retime(r)
         self._w = 0
 
@@ -240,7 +246,17 @@ class Insertion:
         f = self.legs.table(r.kind)
         seq = np.array([r.start] + r.nodes, dtype=int)
         r.legs = f[seq[:-1], seq[1:]] if len(r.nodes) else np.zeros(0)
-        r.ends = r.t0 + np.cumsum(r.legs + np.asarray(r.holds, dtype=float)) if r.nodes else np.zeros(0)
+        r.waits = np.zeros(len(r.nodes))
+        if not r.nodes:
+            r.ends = np.zeros(0)
+        elif max(r.readies) <= 0.0:       # nothing to wait for: one cumulative sum
+            r.ends = r.t0 + np.cumsum(r.legs + np.asarray(r.holds, dtype=float))
+        else:
+            r.ends, t = np.zeros(len(r.nodes)), r.t0
+            for q, (leg, hold, ready) in enumerate(zip(r.legs.tolist(), r.holds, r.readies)):
+                arrive = t + leg
+                r.waits[q] = max(0.0, ready - arrive)
+                t = r.ends[q] = arrive + r.waits[q] + hold
 
     # -- the padded arrays -------------------------------------------------------------------------
     def _pad(self) -> None:
@@ -253,6 +269,8 @@ class Insertion:
         self.ENDS = np.zeros((R, W))
         self.DL = np.full((R, W), np.inf)
         self.BASE = np.zeros((R, W))
+        self.CW = np.zeros((R, W))         # waits of visits 0..j, cumulative
+        self.CWB = np.zeros((R, W))        # waits of the visits before place i
         self.L = np.zeros(R, dtype=int)
         self.UAV = np.array([r.uav for r in self.routes], dtype=float)
         self.kinds: dict[Kind, np.ndarray] = {}
@@ -277,10 +295,17 @@ class Insertion:
         self.DL[k, L:] = np.inf
         self.BASE[k, :L] = np.maximum(0.0, r.ends - np.asarray(r.deadlines))
         self.BASE[k, L:] = 0.0
+        cw = np.cumsum(r.waits)
+        self.CW[k, :L] = cw
+        self.CW[k, L:] = cw[-1] if L else 0.0
+        self.CWB[k, 0] = 0.0
+        self.CWB[k, 1:L + 1] = cw
+        self.CWB[k, L + 1:] = cw[-1] if L else 0.0
 
-    def places(self, c: int, holds: Sequence[float], deadline: float) -> tuple[np.ndarray, ...]:
-        """(finish, added lateness, detour, valid) of node `c` at every place of every route, as
-        (routes x width) arrays; holds[k]: its hold on route k."""
+    def places(self, c: int, holds: Sequence[float], deadline: float, ready: float = 0.0) -> tuple[np.ndarray, ...]:
+        """(finish, added lateness, detour, valid) of node `c` (workable from `ready` on) at every place
+        of every route, as (routes x width) arrays; holds[k]: its hold on route k; detour: how much
+        later the route ends."""
         if self._w == 0:
             self._pad()
         R, W = self.PREV.shape
@@ -292,30 +317,36 @@ class Insertion:
         cols = np.arange(W)[None, :]
         has_next = cols < self.L[:, None]
         w = np.asarray(holds, dtype=float)[:, None]
-        finish = self.BEGIN + into + w
-        detour = into + w + np.where(has_next, back - self.LEG, 0.0)
-        shifted = np.maximum(0.0, self.ENDS[:, None, :] + detour[:, :, None] - self.DL[:, None, :])
-        shifted -= self.BASE[:, None, :]
+        finish = np.maximum(self.BEGIN + into, ready) + w
+        # how much later the next visit is reached (the old arrival there: BEGIN + LEG)
+        delta = np.where(has_next, finish + back - self.BEGIN - self.LEG, finish - self.BEGIN)
+        shift = np.maximum(0.0, delta[:, :, None] - (self.CW[:, None, :] - self.CWB[:, :, None]))
+        shifted = np.maximum(0.0, self.ENDS[:, None, :] + shift - self.DL[:, None, :]) - self.BASE[:, None, :]
         late = np.maximum(0.0, finish - deadline) + np.where(self.LATER[None], shifted, 0.0).sum(axis=2)
+        last = np.maximum(self.L - 1, 0)[:, None]
+        detour = np.where(has_next, np.take_along_axis(shift, np.broadcast_to(last[:, :, None], (R, W, 1)),
+                                                       axis=2)[:, :, 0], delta)
         return finish, late, detour, cols <= self.L[:, None]
 
-    def best(self, c: int, holds: Sequence[float], deadline: float) -> Place | None:
-        """The cheapest place for node `c` (holds[k]: its hold on route k): first one that keeps
-        every deadline, then the least added lateness, the smallest detour, the earliest finish,
-        the lowest UAV id, the earliest place (rounded to ms, so float noise decides nothing)."""
+    def best(self, c: int, holds: Sequence[float], deadline: float, ready: float = 0.0) -> Place | None:
+        """The cheapest place for node `c` (holds[k]: its hold on route k; workable from `ready`):
+        first one that keeps every deadline, then the least added lateness, the smallest detour, the
+        earliest finish, the lowest UAV id, the earliest place (rounded to ms, so float noise decides
+        nothing)."""
         if not self.routes:
             return None
-        finish, late, detour, valid = self.places(c, holds, deadline)
+        finish, late, detour, valid = self.places(c, holds, deadline, ready)
         k, i = np.nonzero(valid)
         f, lt, d = finish[k, i], late[k, i], detour[k, i]
         j = int(np.lexsort((i, self.UAV[k], f, np.round(d, 3), np.round(lt, 3), lt > LATE_EPS))[0])
         return Place(int(k[j]), int(i[j]), float(f[j]), float(lt[j]), float(d[j]))
 
-    def insert(self, p: Place, c: int, hold: float, deadline: float) -> None:
+    def insert(self, p: Place, c: int, hold: float, deadline: float, ready: float = 0.0) -> None:
         r = self.routes[p.route]
         r.nodes.insert(p.index, int(c))
         r.holds.insert(p.index, float(hold))
         r.deadlines.insert(p.index, float(deadline))
+        r.readies.insert(p.index, float(ready))
         self._retime(r)
         if self._w and len(r.nodes) < self._w:
             self._row(p.route)
@@ -324,3 +355,10 @@ class Insertion:
 
     def lateness(self) -> float:
         return sum(r.lateness() for r in self.routes)
+
+
+def _readies(readies: Sequence[float] | None, n: int) -> list[float]:
+    out = [0.0] * n if readies is None else list(map(float, readies))
+    if len(out) != n:
+        raise ValueError(f"{len(out)} ready times for {n} nodes")
+    return out

@@ -51,7 +51,11 @@ class Log:
 
 @pytest.fixture
 def run():
-    s = sc.loads(SCENARIO, "placer.toml")
+    yield from _run(SCENARIO)
+
+
+def _run(text):
+    s = sc.loads(text, "placer.toml")
     p = make_plan(s, objective="deadline", solver="sa", seed=0, time_limit=None, max_iter=2000)
     missions = build_missions(s, p)
     targets = Targets.of(s)
@@ -122,3 +126,31 @@ def test_the_insertion_is_applied_at_once(run):
     assert any(x.target == 9 for x in run.missions.pending(uav).visits)
     assert run.targets.epochs[9] == 1
     assert run.log.routed == [([uav], "insertion (targets [9])")]      # the map is told, once
+
+
+def test_a_placed_target_is_planned_with_the_work_its_autopilot_holds():
+    """ArduCopter keeps whole seconds of hold (kept_work): a work time of 10.4 s is flown as 11 s, so
+    the placement predicts, and the mission carries, 11 s (planned = flown), as the first plan does."""
+    text = SCENARIO.replace("assess = 3.0", "assess = 3.4\nautopilot = \"ardupilot\"")
+    for placer in _run(text):
+        assert {u.work for u in placer.uavs()} == {11.0}
+        res = placer.place([NewTarget(9, (120.0, 40.0, 30.0), 400.0, epoch=1)])
+        uav, finish, _ = res["placed"][9]
+        v = placer.missions.pending(uav).visit(9)
+        assert v.hold == 11.0 and finish == pytest.approx(v.meta.start + 11.0, abs=1e-3)
+        first = next(r for r in placer.plan.routes if r.schedule).schedule[0]
+        assert first.end - first.start == pytest.approx(11.0)     # what the first plan planned with
+
+
+def test_a_placed_target_waits_for_its_ready_time():
+    """A scenario target re-placed (as for a lost UAV's orphan) keeps its ready time from the scenario."""
+    text = SCENARIO.replace("position = [250, 250, 30]\ndeadline = 240.0",
+                            "position = [250, 250, 30]\ndeadline = 400.0\nready = 150.0")
+    for placer in _run(text):
+        owner = next(v for v in placer.vehicles.values() if any(x.target == 5 for x in v.tracker.schedule.visits))
+        owner.lost = True
+        res = placer.place([NewTarget(5, (250.0, 250.0, 30.0), 400.0, epoch=2)])
+        uav, finish, late = res["placed"][5]
+        v = placer.missions.pending(uav).visit(5)
+        assert not late and v.meta.start == pytest.approx(150.0) and finish == pytest.approx(150.0 + v.hold, abs=1e-3)
+        assert v.wait == pytest.approx(150.0 - v.meta.arrival, abs=1e-3) and v.wait > 0
