@@ -20,6 +20,7 @@ from groundstation.fleet.missionops import MissionOps
 from groundstation.fleet.state import MissionClock, Vehicle, Vehicles
 from groundstation.fleet.track import Tracker
 from lossy_relay import LossyRelay
+from runlog import RunLog
 from swarmlink.collab.values import InsertReason, InsertWork
 from swarmlink.mavlink.autopilots import SIDECAR, ArduCopter, PX4Multicopter
 from swarmlink.mavlink.items import mavlink as M
@@ -81,15 +82,23 @@ def schedule(targets, version=1) -> MissionSchedule:
     return MissionSchedule(start=(0.0, 0.0, 30.0), visits=vs)
 
 
-class Log:
-    def __init__(self):
-        self.events, self.said = [], []
+class GroundOps:
+    """The ground station's MissionOps over one real link to a vehicle at `address`, pumped by the test."""
 
-    def event(self, kind, **f):
-        self.events.append((kind, f))
+    def __init__(self, uav: int, address: str):
+        self.link = VehicleLink(uav, address, ORIGIN, autopilot=FAMILY[uav]())
+        self.vehicles = Vehicles({uav: Vehicle(uav, self.link, Tracker(uav, None, (1.0, 1.0, 1.0), {}))})
+        self.log = RunLog()
+        self.ops = MissionOps(self.vehicles, None, ORIGIN, self.log, MissionClock(self.vehicles), time.monotonic)
 
-    def say(self, text, level="info"):
-        self.said.append(text)
+    def pump(self):
+        self.link.receive()
+        self.link.poll(time.monotonic())
+        self.ops.poll()
+        time.sleep(0.002)
+
+    def until(self, pred):
+        until(pred, self.pump)
 
 
 def until(pred, pump) -> None:
@@ -102,22 +111,14 @@ def until(pred, pump) -> None:
 @pytest.mark.parametrize("uav, confirmed", [(1, True), (2, False)])
 def test_a_replan_upload_whose_final_ack_is_lost_is_decided_by_the_read_back(emu, uav, confirmed):
     with FinalAckDropper(emu.address(uav)[1]) as d:
-        link = VehicleLink(uav, d.relay.address, ORIGIN, autopilot=FAMILY[uav]())
-        vehicles = Vehicles({uav: Vehicle(uav, link, Tracker(uav, None, (1.0, 1.0, 1.0), {}))})
-        log = Log()
-        ops = MissionOps(vehicles, None, ORIGIN, log, MissionClock(vehicles), time.monotonic)
-
-        def pump():
-            link.receive()
-            link.poll(time.monotonic())
-            ops.poll()
-            time.sleep(0.002)
+        g = GroundOps(uav, d.relay.address)
+        ops, log, vehicles = g.ops, g.log, g.vehicles
         try:
-            until(lambda: link.heard, pump)
+            g.until(lambda: g.link.heard)
             ops.replace(uav, schedule([1, 2, 3]))
-            until(lambda: ops.pending(uav) is None and not ops.busy(uav), pump)
+            g.until(lambda: ops.pending(uav) is None and not ops.busy(uav))
         finally:
-            link.close()
+            g.link.close()
     assert d.dropped.is_set()
     assert d.counts == 1, f"{d.counts} uploads: the lost final ACK cost a re-upload"
     uploaded = [f for k, f in log.events if k == "mission_uploaded"]
@@ -168,21 +169,14 @@ def test_an_agents_handover_edit_whose_final_ack_is_lost_is_made(emu, uav, confi
 def test_a_schedule_replaced_while_its_predecessor_uploads_is_uploaded_next(emu):
     """A re-plan that lands while the previous one is being uploaded is not lost when that upload ends."""
     uav = 1
-    link = VehicleLink(uav, "udpout:%s:%d" % emu.address(uav), ORIGIN, autopilot=ArduCopter())
-    vehicles = Vehicles({uav: Vehicle(uav, link, Tracker(uav, None, (1.0, 1.0, 1.0), {}))})
-    ops = MissionOps(vehicles, None, ORIGIN, Log(), MissionClock(vehicles), time.monotonic)
-
-    def pump():
-        link.receive()
-        link.poll(time.monotonic())
-        ops.poll()
-        time.sleep(0.002)
+    g = GroundOps(uav, "udpout:%s:%d" % emu.address(uav))
+    ops = g.ops
     try:
-        until(lambda: link.heard, pump)
+        g.until(lambda: g.link.heard)
         ops.replace(uav, schedule([1, 2, 3]))
-        until(lambda: ops.busy(uav), pump)
+        g.until(lambda: ops.busy(uav))
         ops.replace(uav, schedule([4, 5]))                  # while [1, 2, 3] is on its way
-        until(lambda: ops.pending(uav) is None and not ops.busy(uav), pump)
+        g.until(lambda: ops.pending(uav) is None and not ops.busy(uav))
     finally:
-        link.close()
-    assert [v.target for v in vehicles[uav].tracker.schedule.visits] == [4, 5]
+        g.link.close()
+    assert [v.target for v in g.vehicles[uav].tracker.schedule.visits] == [4, 5]

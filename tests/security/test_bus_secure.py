@@ -10,9 +10,10 @@ import pytest
 
 from swarmlink.bus import keys as bus_keys
 from swarmlink.bus import Bus
+from secure_router import open_free_router
 from swarmlink.bus.config import free_port
 from swarmlink.bus.messages import GcsCommand, GcsPlan, UavState
-from swarmlink.bus.secure import SecureBusError, SecureDir, generate, open_client, open_router
+from swarmlink.bus.secure import SecureBusError, SecureDir, generate, open_client
 
 MISSION = "sec"
 
@@ -20,13 +21,7 @@ MISSION = "sec"
 @pytest.fixture(scope="module")
 def secure(tmp_path_factory):
     d = generate(tmp_path_factory.mktemp("pki"), uavs=[1, 2])
-    for _ in range(5):
-        ep = f"tls/127.0.0.1:{free_port()}"
-        try:
-            router = open_router(d, ep)
-            break
-        except SecureBusError:
-            continue
+    router, ep = open_free_router(d)
     observer = Bus(open_client(d, "observer", ep), name="observer")
     q, _ = observer.inbox(f"swarm/{MISSION}/**", None)
     try:

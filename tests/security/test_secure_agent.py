@@ -11,9 +11,9 @@ from groundstation.missionplan import plan_message
 from swarmlink.mavlink.gcs import Gcs
 from swarmlink.bus import keys as bus_keys
 from swarmlink.bus import Bus
-from swarmlink.bus.config import free_port
+from secure_router import open_free_router
 from swarmlink.bus.messages import GcsPlan, UavState
-from swarmlink.bus.secure import generate, open_client, open_router
+from swarmlink.bus.secure import generate, open_client
 from swarmlink.mavlink.signing import new_key, write_key
 
 
@@ -22,8 +22,7 @@ def test_agent_on_signed_mavlink_and_secure_bus(tmp_path):
     key = new_key()
     write_key(tmp_path / "swarm.key", key)
     d = generate(tmp_path / "pki", uavs=[1])
-    ep = f"tls/127.0.0.1:{free_port()}"
-    router = open_router(d, ep)
+    router, ep = open_free_router(d)
     emu = Emulator(EmulatorConfig(vehicles=(VehicleSpec(sysid=1),), origin=(47.397742, 8.545594, 488.0),
                                   base_ports=(0,), signing_key=key),
                    clock=RealClock(1.0)).start()

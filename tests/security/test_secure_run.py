@@ -12,8 +12,8 @@ from groundstation import scenario as sc
 from groundstation import liverun
 from groundstation.cli import main
 from groundstation.fleet.embedded import scenario_config
-from swarmlink.bus.config import free_port
-from swarmlink.bus.secure import generate, open_router
+from secure_router import open_free_router
+from swarmlink.bus.secure import generate
 from swarmlink.mavlink.signing import new_key, write_key
 
 SN1 = Path(__file__).resolve().parents[2] / "missions" / "sn1.toml"
@@ -25,8 +25,7 @@ def test_secured_run_with_status(tmp_path, capsys, monkeypatch):
     write_key(tmp_path / "swarm.key", key)
     s = sc.load(SN1)
     d = generate(tmp_path / "pki", uavs=[u.id for u in s.uavs])
-    ep = f"tls/127.0.0.1:{free_port()}"
-    router = open_router(d, ep)
+    router, ep = open_free_router(d)
     emu = Emulator(scenario_config(s, 0, signing_key=key), clock=RealClock(20.0)).start()
     try:
         addrs = [f"{u.id}=udpout:{emu.address(u.id)[0]}:{emu.address(u.id)[1]}" for u in s.uavs]

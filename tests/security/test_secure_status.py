@@ -13,21 +13,15 @@ from groundstation.fleet.ops import StatusBoard
 from groundstation.fleet.state import MissionClock, RunStatus, Targets, Vehicles
 from swarmlink.bus import Bus
 from swarmlink.bus import messages as bus_messages
-from swarmlink.bus.config import free_port
-from swarmlink.bus.secure import SecureBusError, generate, open_client, open_router
+from secure_router import open_free_router
+from swarmlink.bus.secure import generate, open_client
 from swarmlink.record.summary import RunTally
 
 
 @pytest.fixture(scope="module")
 def secure(tmp_path_factory):
     d = generate(tmp_path_factory.mktemp("pki"), uavs=[1])
-    for _ in range(5):
-        ep = f"tls/127.0.0.1:{free_port()}"
-        try:
-            router = open_router(d, ep)
-            break
-        except SecureBusError:
-            continue
+    router, ep = open_free_router(d)
     try:
         yield d, ep
     finally:

@@ -4,80 +4,22 @@ flies) and one of another mission. The read-back is a real MissionClient downloa
 messages; the vehicle is tracked along a mission only with the sidecar that belongs to it."""
 from __future__ import annotations
 
-import socket
-
 import pytest
-
-from groundstation.fleet.link import GCS_COMPID, GCS_SYSID, VehicleLink
-from groundstation.fleet.missionops import MissionOps
-from groundstation.fleet.state import MissionClock, Vehicle, Vehicles
-from groundstation.fleet.track import Tracker
-from swarmlink.mavlink.autopilots import PX4Multicopter
-from swarmlink.mavlink.codec import over_the_wire
-from swarmlink.mavlink.items import mavlink as M
-from swarmlink.mavlink.slackmeta import MissionSchedule, MissionVisit, TargetMeta, encode_with_sidecar, flavor_for
-
-ORIGIN = (47.397742, 8.545594, 488.0)
-UAV = 3
+from px4_one_vehicle import UAV, OneVehicle, px4_mission
 
 
-def px4_mission(targets, version=1):
-    """(the items as PX4 hands them back, their Sidecar)."""
-    ap = PX4Multicopter()
-    vs = tuple(MissionVisit(TargetMeta(t, 300.0, 5.0, 20.0, 10.0 * t, 9.0 * t, version), (40.0 * t, 10.0, 30.0),
-                            4.0, ((40.0 * t, 10.0, 30.0),)) for t in targets)
-    items, sc = encode_with_sidecar(MissionSchedule(start=(0.0, 0.0, 30.0), visits=vs), ORIGIN, flavor_for(ap),
-                                    ap.storage)
-    return ap.storage.expected_download(items), sc
-
-
-class Log:
-    def __init__(self):
-        self.said = []
-
-    def event(self, kind, **f):
-        pass
-
-    def say(self, text, level="info"):
-        self.said.append(text)
-
-
-class Run:
-    def __init__(self):
-        self.w = 0.0
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind(("127.0.0.1", 0))
-        link = VehicleLink(UAV, f"udpout:127.0.0.1:{self.sock.getsockname()[1]}", ORIGIN, wall=lambda: self.w,
-                           autopilot=PX4Multicopter())
-        self.vehicles = Vehicles({UAV: Vehicle(UAV, link, Tracker(UAV, None, (1.0, 1.0, 1.0), {}))})
-        self.log = Log()
-        self.ops = MissionOps(self.vehicles, None, ORIGIN, self.log, MissionClock(self.vehicles), lambda: self.w)
-
-    @property
-    def v(self):
-        return self.vehicles[UAV]
-
+class Run(OneVehicle):
     def read_back(self, items):
         """The vehicle's mission changed on board: MissionOps downloads it (over the real client)."""
         self.ops.reread(UAV)
         self.ops.poll()
-        c = self.v.link.mission
-        out = c.poll(self.w)
-        assert [m.get_type() for m in out] == ["MISSION_REQUEST_LIST"]
-        out = c.handle(over_the_wire(M.MAVLink_mission_count_message(GCS_SYSID, GCS_COMPID, len(items), 0), UAV, 1),
-                       self.w)
-        while out and out[0].get_type() == "MISSION_REQUEST_INT":
-            out = c.handle(over_the_wire(items[out[0].seq].to_int_msg(GCS_SYSID, GCS_COMPID), UAV, 1), self.w)
+        self.answer_download(items)
         self.ops.poll()
         assert not self.ops.busy(UAV)
 
     def tracked(self):
         s = self.v.tracker.schedule
         return None if s is None else [vis.target for vis in s.visits]
-
-    def close(self):
-        self.v.link.close()
-        self.sock.close()
 
 
 @pytest.fixture

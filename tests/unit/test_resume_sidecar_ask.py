@@ -5,58 +5,20 @@ FleetError naming the vehicle when no answer comes within SIDECAR_WAIT. The read
 MissionClient download fed with pymavlink messages; the wall clock is fake."""
 from __future__ import annotations
 
-import socket
-
 import pytest
+from px4_one_vehicle import UAV, OneVehicle, position, px4_mission
 
 from groundstation.fleet.errors import FleetError
-from groundstation.fleet.link import GCS_COMPID, GCS_SYSID, VehicleLink
-from groundstation.fleet.missionops import MissionOps
 from groundstation.fleet.options import FleetOptions
 from groundstation.fleet.resume import SIDECAR_WAIT, Reattach, Stage
-from groundstation.fleet.state import MissionClock, Targets, Timeline, Vehicle, Vehicles
-from groundstation.fleet.track import Tracker
-from swarmlink.mavlink.autopilots import PX4Multicopter
-from swarmlink.mavlink.codec import over_the_wire
-from swarmlink.mavlink.items import mavlink as M
-from swarmlink.mavlink.slackmeta import MissionSchedule, MissionVisit, TargetMeta, encode_with_sidecar, flavor_for
+from groundstation.fleet.state import Targets, Timeline
 
-ORIGIN = (47.397742, 8.545594, 488.0)
-UAV = 3
-POS = {t: (40.0 * t, 10.0, 30.0) for t in (1, 2, 3)}
+POS = {t: position(t) for t in (1, 2, 3)}
 
 
-def px4_mission(targets):
-    ap = PX4Multicopter()
-    vs = tuple(MissionVisit(TargetMeta(t, 300.0, 5.0, 200.0, 10.0 * t, 9.0 * t, 1), POS[t], 4.0, (POS[t],))
-               for t in targets)
-    items, sc = encode_with_sidecar(MissionSchedule(start=(0.0, 0.0, 30.0), visits=vs), ORIGIN, flavor_for(ap),
-                                    ap.storage)
-    return ap.storage.expected_download(items), sc
-
-
-class Log:
-    def __init__(self, clock):
-        self.clock, self.said = clock, []
-
-    def event(self, kind, **f):
-        pass
-
-    def say(self, text, level="info"):
-        self.said.append(text)
-
-
-class Resume:
+class Resume(OneVehicle):
     def __init__(self):
-        self.w = 0.0
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind(("127.0.0.1", 0))
-        self.link = VehicleLink(UAV, f"udpout:127.0.0.1:{self.sock.getsockname()[1]}", ORIGIN, wall=lambda: self.w,
-                                autopilot=PX4Multicopter())
-        self.vehicles = Vehicles({UAV: Vehicle(UAV, self.link, Tracker(UAV, None, (1.0, 1.0, 1.0), {}))})
-        clock = MissionClock(self.vehicles)
-        self.log = Log(clock)
-        self.ops = MissionOps(self.vehicles, None, ORIGIN, self.log, clock, lambda: self.w)
+        super().__init__()
         self.asked = 0
         self.r = Reattach(self.vehicles, Targets({t: 300.0 for t in POS}, dict(POS)), self.ops, self.log,
                           Timeline(lambda: self.w), FleetOptions(), lambda: self.w, ask=self.ask)
@@ -69,18 +31,8 @@ class Resume:
         self.link.heard = True
         self.r.begin()
         self.r.advance()
-        c = self.link.mission
-        out = c.poll(self.w)
-        assert [m.get_type() for m in out] == ["MISSION_REQUEST_LIST"]
-        out = c.handle(over_the_wire(M.MAVLink_mission_count_message(GCS_SYSID, GCS_COMPID, len(items), 0), UAV, 1),
-                       self.w)
-        while out and out[0].get_type() == "MISSION_REQUEST_INT":
-            out = c.handle(over_the_wire(items[out[0].seq].to_int_msg(GCS_SYSID, GCS_COMPID), UAV, 1), self.w)
+        self.answer_download(items)
         self.r.advance()
-
-    def close(self):
-        self.link.close()
-        self.sock.close()
 
 
 @pytest.fixture
@@ -91,9 +43,9 @@ def res():
 
 
 def test_the_agents_sidecar_decodes_the_mission_it_changed(res):
-    _, planned = px4_mission([1, 2, 3])
+    _, planned = px4_mission([1, 2, 3], slack=200.0)
     res.ops.sidecars[UAV] = planned                        # what the dead run knew: the plan's mission
-    items, edited = px4_mission([1, 3])                    # the agent gave target 2 away meanwhile
+    items, edited = px4_mission([1, 3], slack=200.0)                    # the agent gave target 2 away meanwhile
     res.read(items)
     assert res.r.stage[UAV] is Stage.SIDECAR and res.asked == 1
     res.w += 1.0
@@ -107,7 +59,7 @@ def test_the_agents_sidecar_decodes_the_mission_it_changed(res):
 
 
 def test_no_answer_is_an_error_naming_the_vehicle(res):
-    items, _ = px4_mission([1, 3])
+    items, _ = px4_mission([1, 3], slack=200.0)
     res.read(items)
     assert res.r.stage[UAV] is Stage.SIDECAR
     res.w += SIDECAR_WAIT / 2
