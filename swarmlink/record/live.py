@@ -8,10 +8,11 @@
 Why foxglove-sdk's server: it is the protocol's reference implementation (advertise, subscribe,
 per-client queues), with a Rust core off the GIL. Why a queue of our own in front of it: the
 recorder's writer thread must never wait for a viewer, so `message()` only appends to a bounded
-queue (O(1)); a pump thread hands the records to the SDK. If the pump falls behind, new messages
-are dropped and counted (`dropped`); channel announcements are never dropped. Behind the SDK, a
-client that reads too slowly loses its own oldest messages (its per-client buffer of
-`client_backlog` messages, the SDK's rule) without slowing anyone else.
+queue (O(1), without a lock: deque appends and pops are atomic, and at 250 vehicles the writer
+queues thousands a second); a pump thread hands the records to the SDK every PUMP_PERIOD. If the
+pump falls behind, new messages are dropped and counted (`dropped`); channel announcements are never
+dropped. Behind the SDK, a client that reads too slowly loses its own oldest messages (its
+per-client buffer of `client_backlog` messages, the SDK's rule) without slowing anyone else.
 Messages go out with their recorded log_time (the wall clock).
 
 What a viewer is sent (`Limits`, in log time, per channel): the view itself whole - the plan, the log
@@ -105,9 +106,9 @@ class LiveServer:
                                              message_backlog_size=client_backlog, server_listener=_Listener(self))
         self.host = host
         self._channels: dict[int, Any] = {}
-        self._q: collections.deque = collections.deque()
-        self._backlog = backlog
-        self._pending = 0                    # messages in the queue (announcements not counted)
+        self._q: collections.deque = collections.deque()      # messages (only they count for the backlog)
+        self._ann: collections.deque = collections.deque()    # channel announcements: taken before messages
+        self._backlog = backlog              # messages queued past which new ones drop
         self._cv = threading.Condition()
         self._closed = False
         self.limits = limits
@@ -155,13 +156,11 @@ class LiveServer:
             if topic in LATCHED:
                 self._latched[topic] = cid
                 self._latched_ids.add(cid)
-            self._q.append((0, cid, topic, encoding, schema, metadata))
-            self._cv.notify()
+            self._ann.append((0, cid, topic, encoding, schema, metadata))   # no notify: with the next batch
 
     def message(self, cid: int, data: bytes, log_time: int, publish_time: int) -> None:
         if cid in self._latched_ids:
-            with self._cv:
-                self._latest[cid] = (data, log_time)
+            self._latest[cid] = (data, log_time)          # one dict store: atomic, read under the lock
         if cid not in self._wanted:
             return                          # nobody watches it: not even queued
         iv = self._interval.get(cid)
@@ -170,12 +169,10 @@ class LiveServer:
                 self.limited += 1
                 return
             self._next[cid] = log_time + iv
-        with self._cv:
-            if self._pending >= self._backlog or self._closed:
-                self.dropped += 1
-                return
-            self._pending += 1
-            self._q.append((1, cid, data, log_time))      # no notify: the pump takes batches (PUMP_PERIOD)
+        if len(self._q) >= self._backlog or self._closed:
+            self.dropped += 1
+            return
+        self._q.append((1, cid, data, log_time))          # no lock, no notify: the pump takes batches
 
     def subscribed(self, topic: str, change: int, sdk_id: int | None = None) -> None:
         """A viewer (un)subscribed to `topic` (the SDK's channel `sdk_id`): counted; a latched topic's
@@ -208,14 +205,17 @@ class LiveServer:
         while True:
             with self._cv:
                 if not self._closed:
-                    self._cv.wait(PUMP_PERIOD)    # woken early only by announcements and close
-                if not self._q:
-                    if self._closed:
-                        return
-                    continue
-                batch = list(self._q)
-                self._q.clear()
-                self._pending = 0
+                    self._cv.wait(PUMP_PERIOD)    # woken early only by close and latched re-sends
+                closed = self._closed
+            q, ann = self._q, self._ann
+            if not q and not ann:
+                if closed:
+                    return
+                continue
+            # announcements first, then the messages there now: a message is queued after its channel's
+            # announcement, so that is in this batch or an earlier one; later appends wait for the next
+            batch = [ann.popleft() for _ in range(len(ann))]
+            batch += [q.popleft() for _ in range(len(q))]
             for item in batch:
                 try:
                     if item[0] == 0:
