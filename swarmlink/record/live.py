@@ -26,6 +26,14 @@ everything. What the limits hold back is counted (`limited`), apart from what a 
 (`dropped`). Only channels someone is subscribed to are queued at all (the SDK would drop the rest
 after the queue and the pump).
 
+Not announced to viewers while the traffic is sampled (`Limits.shown`): the decoded mission-transfer
+channels (`/uav/<id>/mavlink[_tx]/MISSION_COUNT`, `MISSION_ITEM_INT`, `MISSION_REQUEST_INT`,
+`MISSION_ACK`, ...). Why: each upload opens about ten of them per UAV, each announced with its schema, so
+at 250 vehicles a viewer was sent ~3,800 announcements (2.4 MB of schemas) in the start-up, on the
+cores the upload needs; the plan, the events and the log already show each upload, the raw frames
+carry its bytes, and the file keeps every channel. Limits(traffic_hz=0) (every traffic message) shows
+them again.
+
 Latched: the plan picture (/plan/geojson, /plan/scene) is only sent when it changes, so a viewer
 that subscribes later would see no plan until the next re-plan; its latest message is sent again
 whenever someone subscribes to it (the SDK cannot address one client: the others get a copy of a
@@ -46,6 +54,12 @@ LATCHED = ("/plan/geojson", "/plan/scene")
 PUMP_PERIOD = 0.02      # s between the pump's batches: waking it per message cost a thread switch each
 WHOLE, VIEW, TRAFFIC = 0, 1, 2
 _VIEW_TAILS = ("/location", "/telemetry", "/scene")
+# The mission-transfer protocol's messages (MAVLink mission microservice; MISSION_CURRENT and
+# MISSION_ITEM_REACHED are progress, not transfer, and stay in the view)
+MISSION_TRANSFER = frozenset({
+    "MISSION_COUNT", "MISSION_REQUEST_LIST", "MISSION_REQUEST_PARTIAL_LIST", "MISSION_WRITE_PARTIAL_LIST",
+    "MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_ITEM", "MISSION_ITEM_INT", "MISSION_ACK",
+    "MISSION_CLEAR_ALL"})
 
 
 @dataclasses.dataclass(frozen=True)
@@ -68,6 +82,14 @@ class Limits:
         """The least log time between two messages of `topic` a viewer is sent (0: every one)."""
         hz = (0.0, self.view_hz, self.traffic_hz)[self.kind(topic)]
         return int(1e9 / hz) if hz > 0 else 0
+
+    def shown(self, topic: str) -> bool:
+        """Whether viewers are told of `topic` at all: not a decoded mission-transfer channel
+        (/uav/<id>/mavlink[_tx]/MISSION_...) unless every traffic message goes (traffic_hz 0)."""
+        if self.traffic_hz <= 0 or not topic.startswith("/uav/"):
+            return True
+        parts = topic.split("/")
+        return not (len(parts) == 5 and parts[3] in ("mavlink", "mavlink_tx") and parts[4] in MISSION_TRANSFER)
 
 
 EVERYTHING = Limits(0.0, 0.0)
@@ -114,6 +136,7 @@ class LiveServer:
         self.limits = limits
         self.dropped = 0                     # messages refused because the pump was behind
         self.limited = 0                     # messages held back by the limits (the file has them)
+        self.hidden = 0                      # channels not announced (Limits.shown; the file has them)
         self._interval: dict[int, int] = {}  # channel id -> least log time between two sent (writer thread)
         self._next: dict[int, int] = {}      # channel id -> log time from which the next may go (writer thread)
         self._sdk_cid: dict[int, int] = {}   # the SDK's channel id -> ours
@@ -148,6 +171,9 @@ class LiveServer:
     # -- the recorder's sink protocol (swarmlink.record.output) ----------------------------------
     def channel(self, cid: int, topic: str, encoding: str, schema: tuple[str, str, bytes] | None,
                 metadata: dict[str, str]) -> None:
+        if not self.limits.shown(topic):
+            self.hidden += 1                # never announced, so never subscribed: its messages stop at _wanted
+            return
         iv = self.limits.interval_ns(topic)
         if iv:
             self._interval[cid] = iv

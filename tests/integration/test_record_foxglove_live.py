@@ -203,6 +203,30 @@ def test_limits_sort_channels_into_whole_view_and_traffic():
     assert EVERYTHING.interval_ns("/mavlink/uav1/rx") == 0
 
 
+def test_the_mission_transfer_channels_are_not_announced_while_the_traffic_is_sampled():
+    hidden = ["/uav/3/mavlink/MISSION_REQUEST_INT", "/uav/3/mavlink_tx/MISSION_ITEM_INT",
+              "/uav/12/mavlink/MISSION_ACK", "/uav/12/mavlink_tx/MISSION_COUNT"]
+    kept = ["/uav/3/mavlink/MISSION_CURRENT", "/uav/3/mavlink/MISSION_ITEM_REACHED", "/uav/3/mavlink/HEARTBEAT",
+            "/mavlink/uav3/tx", "/events/mission_uploaded", "/uav/3/telemetry", "swarm/m/uav/3/MISSION_ACK"]
+    assert [t for t in hidden + kept if not Limits().shown(t)] == hidden
+    assert all(EVERYTHING.shown(t) and Limits(traffic_hz=0).shown(t) for t in hidden)
+    live = LiveServer(port=0, pump=False)
+    try:
+        for cid, topic in enumerate(hidden + kept, 1):
+            live.channel(cid, topic, "json", None, {})
+            live.subscribed(topic, +1)          # a subscription by topic cannot reach an unannounced channel
+        for cid in range(1, len(hidden + kept) + 1):
+            live.message(cid, b"{}", T0_NS, 0)
+        assert live.hidden == len(hidden) and live.dropped == live.limited == 0
+        live.start()
+        deadline = time.monotonic() + 10
+        while live.sent < len(kept) and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert live.sent == len(kept)           # the kept channels' messages, none of the hidden ones
+    finally:
+        live.close()
+
+
 def test_only_subscribed_channels_are_queued_and_the_limits_count_what_they_hold_back():
     live = LiveServer(port=0, pump=False, limits=Limits(view_hz=10, traffic_hz=1))
     try:

@@ -83,6 +83,7 @@ def live_run(tmp_path_factory):
         except Exception:                       # the server closed at the end of the run
             pass
         res["late"] = late
+        res["announced"] = {c["topic"] for c in keen.channels.values()}    # every channel of the whole run
         keen.close()
         got = []                                # what the stalled viewer has, read only now
         try:
@@ -123,6 +124,28 @@ def test_a_viewer_sees_the_run_live(live_run):
     geo = [json.loads(viewer.decoder(c)(p).geojson) for c, _, p in got if c["topic"] == "/plan/geojson"]
     kinds = [f["properties"]["kind"] for f in geo[0]["features"]]
     assert kinds.count("target") == 9 and kinds.count("obstacle") == 1
+
+
+def test_the_mission_transfers_stay_in_the_file_and_out_of_the_live_view(live_run):
+    """The uploads open MISSION_COUNT / MISSION_ITEM_INT / ... channels per UAV and direction: recorded,
+    never announced to viewers while the traffic is sampled (the default), unlike the rest of the traffic."""
+    from swarmlink.record.live import MISSION_TRANSFER
+    r = live_run
+    assert r["rc"] in (0, 1), r["stderr"][-2000:]
+    recorded = set()
+    assert read(r["mcap"], lambda c, m: recorded.add(c.topic)).complete
+
+    def transfer(t):
+        return t.startswith("/uav/") and t.count("/") == 4 and t.rsplit("/", 1)[1] in MISSION_TRANSFER
+    in_file = {t for t in recorded if transfer(t)}
+    assert {f"/uav/{u}/mavlink_tx/{m}" for u in range(1, 7) for m in ("MISSION_COUNT", "MISSION_ITEM_INT")} <= in_file
+    assert {f"/uav/{u}/mavlink/{m}" for u in range(1, 7) for m in ("MISSION_ACK",)} <= in_file
+    announced = r["announced"]
+    assert not {t for t in announced if transfer(t)}
+    # the rest of the traffic is announced as before, the mission's progress with it
+    assert {"/uav/1/mavlink/HEARTBEAT", "/uav/1/mavlink/GLOBAL_POSITION_INT", "/mavlink/uav1/rx"} <= announced
+    assert {t for t in recorded if t.endswith("/MISSION_CURRENT")} <= announced
+    assert len(announced) >= len(recorded) - len(in_file) - 5     # a channel opened in the last instants may miss
 
 
 def test_a_stalled_viewer_slows_nobody_and_what_it_missed_is_measured(live_run):
