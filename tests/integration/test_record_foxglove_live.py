@@ -7,6 +7,7 @@ import pytest
 
 from foxglove_viewer import Viewer
 from record_synth import T0_NS, SynthSpec, synth_run
+from waiting import wait_until
 from swarmlink.record.frames import mavlink
 from swarmlink.record.live import EVERYTHING, Limits, LiveServer
 from swarmlink.record.recorder import Recorder
@@ -108,9 +109,7 @@ def test_messages_the_pump_cannot_take_are_dropped_and_counted():
             live.message(1, b"{}", k, k)
         assert live.dropped == 150 and live.sent == 0
         live.start()
-        deadline = time.monotonic() + 10
-        while live.sent < 100 and time.monotonic() < deadline:
-            time.sleep(0.01)
+        wait_until(lambda: live.sent >= 100, 10)
         assert live.sent == 100
     finally:
         live.close()
@@ -219,9 +218,7 @@ def test_the_mission_transfer_channels_are_not_announced_while_the_traffic_is_sa
             live.message(cid, b"{}", T0_NS, 0)
         assert live.hidden == len(hidden) and live.dropped == live.limited == 0
         live.start()
-        deadline = time.monotonic() + 10
-        while live.sent < len(kept) and time.monotonic() < deadline:
-            time.sleep(0.01)
+        wait_until(lambda: live.sent >= len(kept), 10)
         assert live.sent == len(kept)           # the kept channels' messages, none of the hidden ones
     finally:
         live.close()
@@ -240,9 +237,7 @@ def test_only_subscribed_channels_are_queued_and_the_limits_count_what_they_hold
         # raw frames 1 a second: 3; locations 10 a second: 30; the log whole: 300; uav2 unwatched: none
         assert live.limited == (300 - 3) + (300 - 30) and live.dropped == 0
         live.start()
-        deadline = time.monotonic() + 10
-        while live.sent < 333 and time.monotonic() < deadline:
-            time.sleep(0.01)
+        wait_until(lambda: live.sent >= 333, 10)
         assert live.sent == 333
     finally:
         live.close()
@@ -259,9 +254,7 @@ def test_a_viewer_gets_the_traffic_sampled_and_the_view_whole_while_the_file_kee
         v.pump(lambda got: v.topic("/mavlink/uav1/rx") and v.topic("/uav/1/location"))
         v.subscribe("/mavlink/uav1/rx", "/uav/1/location", "/uav/1/mavlink/GLOBAL_POSITION_INT")
         assert live.wait_for_viewer(10)
-        deadline = time.monotonic() + 10
-        while live.subscriptions < 3 and time.monotonic() < deadline:
-            time.sleep(0.01)
+        wait_until(lambda: live.subscriptions >= 3, 10)
         for k, f in enumerate(frames[1:], 1):          # 12 s of log time, a position every 200 ms
             rec.mavlink("uav1", "rx", f, time_ns=T0_NS + 10**9 + k * 200_000_000)
         got = v.pump(lambda got: sum(c["topic"] == "/uav/1/location" for c, _, _ in got) >= 60)

@@ -75,6 +75,25 @@ class Vehicle1:
     def heartbeat(self):
         self.send([M.MAVLink_heartbeat_message(M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_ARDUPILOTMEGA, 0, 0, 3, 3)])
 
+    def prepare(self, link, prep) -> bool:
+        """Serve this vehicle, the ground station's link and `prep` until prep is ready (True) or LIMIT
+        passed (False); a FleetError of prep goes up. The link and this vehicle are closed after."""
+        end = time.monotonic() + LIMIT
+        try:
+            while time.monotonic() < end:
+                now = time.monotonic()
+                link.poll(now)
+                self.serve(now)
+                if self.peer is not None:
+                    self.heartbeat()
+                link.receive()
+                if prep.advance():
+                    return True
+            return False
+        finally:
+            link.close()
+            self.sock.close()
+
 
 def test_a_failed_upload_is_read_back_logged_retried_and_finally_named():
     veh = Vehicle1(refuse_seq=3)
@@ -86,20 +105,8 @@ def test_a_failed_upload_is_read_back_logged_retried_and_finally_named():
     prep = Preparation(vehicles, {1: new}, None, None, log, Timeline(time.monotonic), FleetOptions(),
                        time.monotonic)
     prep.begin()
-    end = time.monotonic() + LIMIT
-    try:
-        with pytest.raises(FleetError) as e:
-            while time.monotonic() < end:
-                now = time.monotonic()
-                link.poll(now)
-                veh.serve(now)
-                if veh.peer is not None:
-                    veh.heartbeat()
-                link.receive()
-                prep.advance()
-    finally:
-        link.close()
-        veh.sock.close()
+    with pytest.raises(FleetError) as e:
+        veh.prepare(link, prep)
     held = "partial mission: items 0..2 of the new one, then items 3..5 of another one (6 items)"
     assert str(e.value) == ("mission upload to UAV 1 failed: upload: vehicle answered MAV_MISSION_UNSUPPORTED for "
                             f"item 3; the vehicle now holds {held}")
@@ -124,19 +131,7 @@ def test_a_lost_final_ack_is_verified_by_the_read_back_not_uploaded_again():
     prep = Preparation(vehicles, {1: new}, SimpleNamespace(mission=SimpleNamespace(origin=ORIGIN)), None, log,
                        Timeline(time.monotonic), FleetOptions(), time.monotonic)
     prep.begin()
-    end, done = time.monotonic() + LIMIT, False
-    try:
-        while not done and time.monotonic() < end:
-            now = time.monotonic()
-            link.poll(now)
-            veh.serve(now)
-            if veh.peer is not None:
-                veh.heartbeat()
-            link.receive()
-            done = prep.advance()
-    finally:
-        link.close()
-        veh.sock.close()
+    done = veh.prepare(link, prep)
     assert done and not veh.drop_final_ack and prep.attempts[1] == 1, log.said
     assert not [t for lvl, t in log.said if lvl == "warning"]
     assert any("MAV_MISSION_ERROR" in t and "verified by the read-back" in t for _, t in log.said), log.said
