@@ -3,34 +3,15 @@ instead of annealing while its swarm is unattended; the same routes and figures 
 from, and None (the planner runs again) for routes that do not fit the scenario."""
 from __future__ import annotations
 
+from scenario_files import toml
+
 from groundstation import scenario as sc
 from groundstation.fleet.resume import Prior
 from groundstation.fleet.runstate import prior_plan
 from groundstation.planner import plan
 
-SCENARIO = """
-[mission]
-name = "prior-plan"
-origin = { lat = 47.397742, lon = 8.545594, alt = 488.0 }
-
-[[uav_type]]
-name = "quad"
-cruise_speed = 10.0
-max_accel = 2.5
-detect = 3.0
-handle = 4.0
-assess = 3.0
-""" + "".join(f"""
-[[uav]]
-id = {u}
-type = "quad"
-start = [0.0, {60.0 * u}, 20.0]
-""" for u in (1, 2)) + "".join(f"""
-[[target]]
-id = {t}
-position = [{40.0 * t}, {25.0 * (t % 3)}, 20.0]
-deadline = {60.0 + 20 * t}
-""" for t in range(1, 7))
+SCENARIO = toml("prior-plan", uavs={u: (0.0, 60.0 * u, 20.0) for u in (1, 2)},
+                targets={t: ((40.0 * t, 25.0 * (t % 3), 20.0), 60.0 + 20 * t) for t in range(1, 7)})
 
 
 def prior(routes, objective="deadline", seed=3) -> Prior:
